@@ -1,0 +1,60 @@
+"""``python -m companion``: one entry point, subcommands registered by the modules that implement them.
+
+Every subcommand's handler returns an exit code. Errors of the project's hierarchy become one line on
+stderr: exit 2 for bad input (``InputError``), exit 3 for no path (``NoPathError``), exit 1 otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+
+from companion.errors import InputError, NoPathError, SkelNavError
+
+__all__ = ["main", "EXIT_OK", "EXIT_FAILURE", "EXIT_BAD_INPUT", "EXIT_NO_PATH"]
+
+EXIT_OK = 0
+EXIT_FAILURE = 1
+EXIT_BAD_INPUT = 2
+EXIT_NO_PATH = 3
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+
+
+def _command_modules() -> list[Callable[[argparse._SubParsersAction], None]]:
+    """Each module adds its subcommands; handlers are stored as ``func`` on the parsed namespace."""
+    from companion import cli_plan
+    from companion.learning import cli as learning_cli
+
+    return [cli_plan.add_commands, learning_cli.add_commands]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="python -m companion", description="SkelNav companion: plan on skeleton roadmaps.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for add in _command_modules():
+        add(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except NoPathError as exc:
+        print(f"no path: {exc.reason}", file=sys.stderr)
+        return EXIT_NO_PATH
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except SkelNavError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_FAILURE
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130

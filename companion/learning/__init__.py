@@ -1,0 +1,1 @@
+"""SkelUnet dataset, training and evaluation."""

@@ -1,0 +1,5 @@
+"""Occupancy grids, their file formats and the dungeon generator."""
+
+from companion.maps.grid import OccupancyGrid
+
+__all__ = ["OccupancyGrid"]
