@@ -23,13 +23,13 @@ def zhang_suen(free: np.ndarray) -> np.ndarray:
     the image edge is thinned as if a wall stood just outside it.
     """
     free = check_free_mask(free)
-    return np.asarray(skeletonize(free, method="zhang"), dtype=bool) & free
+    return np.asarray(skeletonize(free.copy(), method="zhang"), dtype=bool) & free
 
 
 def medial_axis_skeleton(free: np.ndarray) -> np.ndarray:
     """Medial axis of the free space (scikit-image): bool (H, W) → bool (H, W), a subset of ``free``."""
     free = check_free_mask(free)
-    return np.asarray(medial_axis(free), dtype=bool) & free
+    return np.asarray(medial_axis(free.copy()), dtype=bool) & free
 
 
 class ZhangSuenSkeletonizer:

@@ -1,0 +1,96 @@
+"""Algorithm 1 end to end: skeleton → vertices, obstacle polygons, k-NN graph, repair → Roadmap."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from companion.errors import InputError
+from companion.maps.grid import OccupancyGrid
+from companion.roadmap.graph import DEFAULT_K, Roadmap, free_regions, knn_edges
+from companion.roadmap.polygons import obstacle_polygons
+from companion.roadmap.repair import repair_roadmap
+from companion.skeleton.base import Skeletonizer
+
+__all__ = ["build_roadmap", "roadmap_from_vertices"]
+
+
+def build_roadmap(
+    grid: OccupancyGrid,
+    skeletonizer: Skeletonizer,
+    *,
+    k: int = DEFAULT_K,
+    repair: bool = True,
+    polygons: bool = True,
+) -> Roadmap:
+    """Build the one-shot-sampling roadmap of ``grid`` with ``skeletonizer``.
+
+    Parameters
+    ----------
+    grid : OccupancyGrid
+    skeletonizer : Skeletonizer
+        Its skeleton cells become the roadmap's vertices.
+    k : int
+        Neighbours per vertex (the paper's k = 6).
+    repair : bool
+        Join components that share a free region (:mod:`companion.roadmap.repair`).
+    polygons : bool
+        Also run SEEK_CORNERS + CONNECT_POLYGON and keep the obstacle polygons on the roadmap
+        (``roadmap.obstacles``); the edge check itself works on the grid and is exact either way.
+
+    Returns
+    -------
+    Roadmap
+        ``timings_ms`` holds the stages: skeleton, polygons, graph, repair.
+    """
+    timings: dict[str, float] = {}
+    t = time.perf_counter()
+    skeleton = np.asarray(skeletonizer.skeletonize(grid.free), dtype=bool)
+    if skeleton.shape != grid.shape:
+        raise InputError(f"skeletonizer {skeletonizer.name!r} returned shape {skeleton.shape}, map is {grid.shape}")
+    skeleton &= grid.free
+    timings["skeleton"] = _lap(t)
+    return roadmap_from_vertices(
+        grid, np.argwhere(skeleton), method=skeletonizer.name, k=k, repair=repair, polygons=polygons,
+        skeleton=skeleton, timings_ms=timings,
+    )
+
+
+def roadmap_from_vertices(
+    grid: OccupancyGrid,
+    vertices_rc: np.ndarray,
+    *,
+    method: str,
+    k: int = DEFAULT_K,
+    repair: bool = True,
+    polygons: bool = True,
+    skeleton: np.ndarray | None = None,
+    timings_ms: dict[str, float] | None = None,
+) -> Roadmap:
+    """The roadmap over given free vertices (int (V, 2) cells): k-NN graph, checked edges, repair."""
+    timings = dict(timings_ms or {})
+    vertices_rc = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
+    obstacles = None
+    if polygons:
+        t = time.perf_counter()
+        obstacles = obstacle_polygons(grid.occupied)
+        timings["polygons"] = _lap(t)
+    t = time.perf_counter()
+    edges, _ = knn_edges(vertices_rc, grid.occupied, k)
+    timings["graph"] = _lap(t)
+    report: dict[str, int] = {}
+    if repair:
+        t = time.perf_counter()
+        labels, _ = free_regions(grid.free)
+        vertices_rc, edges, report = repair_roadmap(grid.free, labels, vertices_rc, edges)
+        timings["repair"] = _lap(t)
+    roadmap = Roadmap(
+        grid, vertices_rc, edges, method=method, skeleton=skeleton, timings_ms=timings, repair_report=report
+    )
+    roadmap.obstacles = obstacles
+    return roadmap
+
+
+def _lap(t0: float) -> float:
+    return (time.perf_counter() - t0) * 1e3

@@ -1,0 +1,294 @@
+"""BUILD_GRAPH and the multi-query roadmap.
+
+Every skeleton cell becomes a vertex; each vertex is joined to its k nearest neighbours (a KD-tree query),
+and an edge is kept only if its segment touches no occupied cell (the exact check of
+:mod:`companion.roadmap.collision`). The roadmap is built once and answers many queries: start and goal are
+joined to the nearest vertex they can see, then A* searches the graph with the Euclidean distance, an
+admissible heuristic because every edge weighs its Euclidean length.
+
+Coordinates: vertices are cells (row, col); lengths are in cells (multiply by the grid's resolution_m).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+from companion.errors import InputError, MapFormatError, NoPathError
+from companion.maps.grid import OccupancyGrid
+from companion.roadmap.collision import segment_collides, segments_collide
+
+__all__ = ["Roadmap", "RoadmapPath", "knn_edges", "free_regions", "DEFAULT_K"]
+
+DEFAULT_K = 6
+_FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
+
+
+def free_regions(free: np.ndarray) -> tuple[np.ndarray, int]:
+    """Label the free space's regions, 4-connected, since no segment may pass between two occupied cells
+    that touch at a corner. Returns (labels int32 (H, W) with 0 = not free, count)."""
+    labels, count = ndimage.label(free, structure=_FOUR_CONNECTED)
+    return labels.astype(np.int32, copy=False), int(count)
+
+
+def knn_edges(vertices_rc: np.ndarray, occupied: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Join every vertex to its k nearest neighbours where the segment is collision-free.
+
+    Returns (edges int64 (E, 2) with i < j, lengths float64 (E,) in cells).
+    """
+    if k < 1:
+        raise InputError(f"k must be at least 1, got {k}")
+    n = vertices_rc.shape[0]
+    if n < 2:
+        return np.zeros((0, 2), dtype=np.int64), np.zeros(0)
+    kk = min(k + 1, n)
+    _, nbr = cKDTree(vertices_rc).query(vertices_rc, k=kk)
+    src = np.repeat(np.arange(n), kk - 1)
+    dst = nbr[:, 1:].reshape(-1)
+    lo = np.minimum(src, dst)
+    hi = np.maximum(src, dst)
+    key = np.unique(lo * n + hi)
+    lo, hi = key // n, key % n
+    pts = vertices_rc[:, ::-1].astype(np.float64)  # (x = col, y = row) for the collision kernel
+    ok = ~segments_collide(occupied, pts[lo], pts[hi])
+    edges = np.stack([lo[ok], hi[ok]], axis=1)
+    lengths = np.hypot(*(vertices_rc[edges[:, 0]] - vertices_rc[edges[:, 1]]).T.astype(np.float64))
+    return edges, lengths
+
+
+@dataclass(frozen=True)
+class RoadmapPath:
+    """A planned path: ``path_rc`` float (N, 2) cell (row, col) points, ``length_px`` its length in cells."""
+
+    path_rc: np.ndarray
+    length_px: float
+    vertex_ids: tuple[int, ...]
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+
+class Roadmap:
+    """A built roadmap over one occupancy grid; answers queries with :meth:`query`.
+
+    Parameters
+    ----------
+    grid : OccupancyGrid
+    vertices_rc : ndarray of int, shape (V, 2)
+    edges : ndarray of int, shape (E, 2)
+    method : str
+        The skeletonizer or sampler that produced the vertices.
+    """
+
+    def __init__(
+        self,
+        grid: OccupancyGrid,
+        vertices_rc: np.ndarray,
+        edges: np.ndarray,
+        *,
+        method: str,
+        skeleton: np.ndarray | None = None,
+        timings_ms: dict[str, float] | None = None,
+        repair_report: dict[str, int] | None = None,
+    ) -> None:
+        self.grid = grid
+        self.vertices_rc = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
+        self.edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+        self.method = method
+        self.skeleton = skeleton
+        self.timings_ms = dict(timings_ms or {})
+        self.repair_report = dict(repair_report or {})
+        self.obstacles: list | None = None  # shapely polygons (image frame) when built with polygons=True
+        self._occupied = grid.occupied
+        self._labels, self.region_count = free_regions(grid.free)
+        self.vertex_region = (
+            self._labels[self.vertices_rc[:, 0], self.vertices_rc[:, 1]]
+            if len(self.vertices_rc)
+            else np.zeros(0, dtype=np.int32)
+        )
+        self._tree = cKDTree(self.vertices_rc) if len(self.vertices_rc) else None
+        self._xy = self.vertices_rc[:, ::-1].astype(np.float64)
+        self._xy_list = [tuple(p) for p in self._xy.tolist()]
+        self._adjacency = self._build_adjacency()
+
+    # ----------------------------------------------------------------------------------------------
+    def _build_adjacency(self) -> list[list[tuple[int, float]]]:
+        adj: list[list[tuple[int, float]]] = [[] for _ in range(len(self.vertices_rc))]
+        if len(self.edges):
+            d = self.vertices_rc[self.edges[:, 0]] - self.vertices_rc[self.edges[:, 1]]
+            lengths = np.hypot(d[:, 0], d[:, 1]).tolist()
+            for (i, j), w in zip(self.edges.tolist(), lengths, strict=True):
+                adj[i].append((j, w))
+                adj[j].append((i, w))
+        return adj
+
+    @property
+    def vertex_count(self) -> int:
+        return int(len(self.vertices_rc))
+
+    @property
+    def edge_count(self) -> int:
+        return int(len(self.edges))
+
+    def component_labels(self) -> np.ndarray:
+        """Connected component of each vertex, int (V,)."""
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+
+        n = self.vertex_count
+        m = coo_matrix((np.ones(len(self.edges)), (self.edges[:, 0], self.edges[:, 1])), shape=(n, n))
+        return connected_components(m, directed=False)[1]
+
+    # ----------------------------------------------------------------------------------------------
+    def query(self, start_rc: tuple[int, int], goal_rc: tuple[int, int]) -> RoadmapPath:
+        """Plan from cell ``start_rc`` to cell ``goal_rc`` (row, col) on this roadmap.
+
+        Raises
+        ------
+        InputError
+            A cell outside the map.
+        NoPathError
+            Start or goal in an obstacle, in different free regions, or not joined by the roadmap.
+        """
+        t0 = time.perf_counter()
+        s = self._check_cell(start_rc, "start")
+        g = self._check_cell(goal_rc, "goal")
+        rs, rg = int(self._labels[s]), int(self._labels[g])
+        if rs != rg:
+            raise NoPathError(
+                f"start {s[1]},{s[0]} and goal {g[1]},{g[0]} lie in different free regions"
+            )
+        if s == g:
+            return RoadmapPath(np.array([s], dtype=float), 0.0, (), {"query": _ms(t0)})
+        s_v, s_lead = self._join(s, rs, "start")
+        g_v, g_lead = self._join(g, rg, "goal")
+        t1 = time.perf_counter()
+        chain, _ = self._astar(s_v, g_v)
+        t2 = time.perf_counter()
+        pts = [*s_lead, *(tuple(self.vertices_rc[v]) for v in chain), *reversed(g_lead)]
+        path = np.asarray(_dedupe(pts), dtype=float)
+        length = float(np.hypot(*np.diff(path, axis=0).T).sum()) if len(path) > 1 else 0.0
+        timings = {"connect": (t1 - t0) * 1e3, "search": (t2 - t1) * 1e3}
+        return RoadmapPath(path, length, tuple(chain), timings)
+
+    def _check_cell(self, cell: tuple[int, int], what: str) -> tuple[int, int]:
+        r, c = int(cell[0]), int(cell[1])
+        h, w = self.grid.shape
+        if not (0 <= r < h and 0 <= c < w):
+            raise InputError(f"{what} X,Y = {c},{r} lies outside the {w}x{h} map")
+        if not self.grid.free[r, c]:
+            raise NoPathError(f"{what} {c},{r} lies in an obstacle or unknown cell")
+        return r, c
+
+    def _join(self, cell: tuple[int, int], region: int, what: str) -> tuple[int, list[tuple[int, int]]]:
+        """The vertex a query point joins: the nearest visible one of its region, or, when it sees none,
+        the nearest one reached by a grid path. Returns (vertex, leading points from the cell)."""
+        in_region = np.flatnonzero(self.vertex_region == region)
+        if in_region.size == 0 or self._tree is None:
+            raise NoPathError(f"the roadmap has no vertex in the free region of the {what}")
+        p = np.array([[cell[1], cell[0]]], dtype=np.float64)
+        xy = (float(cell[1]), float(cell[0]))
+        # The nearest few are tried one by one in plain Python (usually the first is visible); a larger
+        # neighbourhood is checked as one vectorized batch.
+        _, near = self._tree.query(cell, k=min(4, self.vertex_count))
+        for v in np.atleast_1d(near).tolist():
+            if self.vertex_region[v] == region and not segment_collides(self._occupied, xy, self._xy_list[v]):
+                return int(v), [cell]
+        k = 32
+        total = self.vertex_count
+        while True:
+            kk = min(k, total)
+            _, idx = self._tree.query([cell], k=kk)
+            idx = np.atleast_1d(idx.reshape(-1))
+            idx = idx[self.vertex_region[idx] == region]
+            if idx.size:
+                free = ~segments_collide(self._occupied, np.repeat(p, idx.size, axis=0), self._xy[idx])
+                if free.any():
+                    return int(idx[np.argmax(free)]), [cell]
+            if kk == total:
+                break
+            k *= 4
+        # Nobody in sight: walk the grid to the nearest vertex of the region.
+        from companion.roadmap.grid_astar import grid_astar
+
+        target = int(in_region[np.argmin(np.hypot(*(self.vertices_rc[in_region] - cell).T))])
+        grid_path, _ = grid_astar(self.grid.free, cell, tuple(self.vertices_rc[target]))
+        return target, [tuple(int(v) for v in rc) for rc in grid_path[:-1]]
+
+    def _astar(self, s: int, g: int) -> tuple[list[int], float]:
+        if s == g:
+            return [s], 0.0
+        xy = self._xy_list
+        gx, gy = xy[g]
+        adj = self._adjacency
+        best = {s: 0.0}
+        parent = {s: -1}
+        open_heap = [(math.hypot(xy[s][0] - gx, xy[s][1] - gy), 0.0, s)]
+        closed = set()
+        while open_heap:
+            _, cost, v = heapq.heappop(open_heap)
+            if v in closed:
+                continue
+            if v == g:
+                chain = [v]
+                while parent[chain[-1]] != -1:
+                    chain.append(parent[chain[-1]])
+                return chain[::-1], cost
+            closed.add(v)
+            for u, w in adj[v]:
+                nc = cost + w
+                if nc < best.get(u, math.inf):
+                    best[u] = nc
+                    parent[u] = v
+                    ux, uy = xy[u]
+                    heapq.heappush(open_heap, (nc + math.hypot(ux - gx, uy - gy), nc, u))
+        raise NoPathError("the roadmap does not join start and goal (its components are not repaired)")
+
+    # ----------------------------------------------------------------------------------------------
+    def save(self, path: str | Path) -> None:
+        """Write the roadmap (grid included) to a compressed ``.npz`` file."""
+        np.savez_compressed(
+            Path(path),
+            format=np.array("skelnav-roadmap-1"),
+            free=self.grid.free,
+            resolution_m=np.array(self.grid.resolution_m),
+            origin_m=np.array(self.grid.origin_m),
+            vertices_rc=self.vertices_rc,
+            edges=self.edges,
+            method=np.array(self.method),
+        )
+
+    @classmethod
+    def load(cls, path: str | Path) -> Roadmap:
+        """Read a roadmap written by :meth:`save`."""
+        try:
+            with np.load(Path(path), allow_pickle=False) as data:
+                if str(data["format"]) != "skelnav-roadmap-1":
+                    raise MapFormatError(f"{path}: not a SkelNav roadmap file")
+                grid = OccupancyGrid(
+                    free=data["free"].astype(bool),
+                    resolution_m=float(data["resolution_m"]),
+                    origin_m=(float(data["origin_m"][0]), float(data["origin_m"][1])),
+                )
+                return cls(grid, data["vertices_rc"], data["edges"], method=str(data["method"]))
+        except (OSError, KeyError, ValueError) as exc:
+            if isinstance(exc, MapFormatError):
+                raise
+            raise MapFormatError(f"{path}: cannot read roadmap ({exc})") from None
+
+
+def _dedupe(points: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    out: list[tuple[int, int]] = []
+    for p in points:
+        if not out or out[-1] != p:
+            out.append(p)
+    return out
+
+
+def _ms(t0: float) -> float:
+    return (time.perf_counter() - t0) * 1e3

@@ -1,0 +1,63 @@
+import numpy as np
+import pytest
+
+from companion.roadmap.collision import segment_collides, segments_collide, touched_cells
+from tests.companion.roadmap.supercover import supercover, walk_collides
+
+
+def test_hand_computed_cells():
+    # (x, y) endpoints; the diagonal through the corner (0.5, 0.5) touches all four cells around it.
+    cases = {
+        ((0, 0), (1, 1)): {(0, 0), (0, 1), (1, 0), (1, 1)},
+        ((0, 0), (2, 1)): {(0, 0), (0, 1), (1, 1), (1, 2)},
+        ((0, 0), (0, 3)): {(0, 0), (1, 0), (2, 0), (3, 0)},
+        ((2, 2), (2, 2)): {(2, 2)},
+        ((0.5, 0.5), (0.5, 0.5)): {(0, 0), (0, 1), (1, 0), (1, 1)},
+    }
+    for (p0, p1), want in cases.items():
+        got = {tuple(c) for c in touched_cells(np.array([p0]), np.array([p1]))[0].tolist()}
+        assert got == want, (p0, p1)
+        assert supercover(p0, p1) == want
+
+
+def test_corner_touch_is_a_collision():
+    blocked = np.zeros((3, 3), dtype=bool)
+    blocked[0, 1] = True  # the diagonal (0,0)→(1,1) passes the corner this cell shares
+    assert segment_collides(blocked, (0, 0), (1, 1))
+    assert segments_collide(blocked, np.array([[0, 0]]), np.array([[1, 1]]))[0]
+    # A horizontal segment along row 1 only touches row 1 (its edges with row 0 are half a cell away).
+    assert not segment_collides(blocked, (0, 1), (2, 1))
+    assert segment_collides(blocked, (0, 0), (2, 0))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_kernel_matches_supercover_walk_on_random_segments(seed):
+    rng = np.random.default_rng(seed)
+    h, w = 24, 31
+    blocked = rng.random((h, w)) < 0.12
+    n = 5000
+    # Cell centres and half-integer points (corners, edge midpoints), short and long segments.
+    p0 = rng.integers(0, 2 * min(h, w) - 1, size=(n, 2)) / 2.0
+    p1 = p0 + rng.integers(-12, 13, size=(n, 2)) / 2.0
+    long = rng.random(n) < 0.2
+    p1[long] = rng.integers(0, 2 * min(h, w) - 1, size=(int(long.sum()), 2)) / 2.0
+    p1 = np.clip(p1, 0, min(h, w) - 1)
+    fast = segments_collide(blocked, p0, p1)
+    ref = np.array([walk_collides(blocked, tuple(a), tuple(b)) for a, b in zip(p0, p1, strict=True)])
+    scalar = np.array([segment_collides(blocked, tuple(a), tuple(b)) for a, b in zip(p0, p1, strict=True)])
+    assert 0.2 < fast.mean() < 0.95  # both outcomes well represented
+    np.testing.assert_array_equal(fast, ref)
+    np.testing.assert_array_equal(scalar, ref)
+
+
+def test_touched_cells_equal_supercover_sets():
+    rng = np.random.default_rng(7)
+    p0 = rng.integers(0, 40, size=(300, 2)).astype(float)
+    p1 = rng.integers(0, 40, size=(300, 2)).astype(float)
+    for a, b, cells in zip(p0, p1, touched_cells(p0, p1), strict=True):
+        assert {tuple(c) for c in cells.tolist()} == supercover(tuple(a), tuple(b))
+
+
+def test_rejects_off_lattice_points():
+    with pytest.raises(ValueError, match="half-integer"):
+        segments_collide(np.zeros((3, 3), bool), np.array([[0.3, 0]]), np.array([[1, 1]]))
