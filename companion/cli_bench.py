@@ -39,7 +39,9 @@ class BenchConfig:
             raise InputError(f"--queries must be at least 1, got {self.queries_per_map}")
 
 
-def _queries(grid: OccupancyGrid, rng: np.random.Generator, n: int) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+def _queries(
+    grid: OccupancyGrid, rng: np.random.Generator, n: int
+) -> list[tuple[tuple[int, int], tuple[int, int]]]:
     cells = np.argwhere(grid.free)
     if len(cells) == 0:
         return []
@@ -70,10 +72,13 @@ def run_bench(cfg: BenchConfig, *, progress: bool = True) -> list[dict]:
     for path in maps:
         grid = load_map(path)
         if scen is not None:
-            pairs = [((s.start_y, s.start_x), (s.goal_y, s.goal_x), s.optimal_length) for s in scen
-                     if s.map_name.split("/")[-1] == path.name]
+            pairs = [
+                ((s.start_y, s.start_x), (s.goal_y, s.goal_x), s.optimal_length)
+                for s in scen
+                if s.map_name.split("/")[-1] == path.name
+            ]
         else:
-            pairs = [(a, b, None) for a, b in _queries(grid, rng, cfg.queries_per_map)]
+            pairs = [(a, b, None) for a, b in _queries(grid, rng, cfg.queries_per_map)]  # type: ignore[misc]
         for method in cfg.methods:
             planner = make_planner(method, cfg.options)
             t = time.perf_counter()
@@ -85,9 +90,17 @@ def run_bench(cfg: BenchConfig, *, progress: bool = True) -> list[dict]:
                 continue
             prep_ms = (time.perf_counter() - t) * 1e3
             for start, goal, optimal in pairs:
-                row = {"map": path.name, "method": method, "start_x": start[1], "start_y": start[0],
-                       "goal_x": goal[1], "goal_y": goal[0], "optimal_px": optimal, "prepare_ms": round(prep_ms, 4),
-                       **{f"{k}_ms": round(v, 4) for k, v in prep.items()}}
+                row = {
+                    "map": path.name,
+                    "method": method,
+                    "start_x": start[1],
+                    "start_y": start[0],
+                    "goal_x": goal[1],
+                    "goal_y": goal[0],
+                    "optimal_px": optimal,
+                    "prepare_ms": round(prep_ms, 4),
+                    **{f"{k}_ms": round(v, 4) for k, v in prep.items()},
+                }
                 t = time.perf_counter()
                 try:
                     res = planner.plan(start, goal)
@@ -110,8 +123,12 @@ def run_bench(cfg: BenchConfig, *, progress: bool = True) -> list[dict]:
 
 def _cmd_bench_plan(args: argparse.Namespace) -> int:
     cfg = BenchConfig(
-        maps_dir=Path(args.maps), out=Path(args.out), methods=tuple(m.strip() for m in args.methods.split(",")),
-        scen=None if args.scen is None else Path(args.scen), queries_per_map=args.queries, seed=args.seed,
+        maps_dir=Path(args.maps),
+        out=Path(args.out),
+        methods=tuple(m.strip() for m in args.methods.split(",")),
+        scen=None if args.scen is None else Path(args.scen),
+        queries_per_map=args.queries,
+        seed=args.seed,
     )
     rows = run_bench(cfg)
     for method in cfg.methods:
@@ -147,19 +164,33 @@ def run_demo(out_dir: Path, *, map_path: Path = DEFAULT_MAP) -> list[dict]:
             continue
         cells = np.rint(res.path_rc).astype(int)
         roadmap = getattr(planner, "roadmap", None)
-        rows.append({
-            "method": method, "length_m": res.length_px * grid.resolution_m,
-            "min_clearance_m": float(clearance[cells[:, 0], cells[:, 1]].min()) * grid.resolution_m,
-            "prepare_ms": sum(prep.values()), "query_ms": sum(res.timings_ms.values()),
-            "vertices": res.vertices, "edges": res.edges,
-        })
-        panels.append({"title": f"{method}: {rows[-1]['length_m']:.2f} m", "roadmap": roadmap, "path_rc": res.path_rc})
-    print(f"map {map_path.name} ({grid.shape[1]}x{grid.shape[0]} cells, {grid.resolution_m} m/cell), "
-          f"start {query['start_px']}, goal {query['goal_px']}")
-    print(f"{'method':>11} {'length m':>9} {'min clear m':>11} {'build ms':>9} {'query ms':>9} {'vertices':>8} {'edges':>6}")
+        rows.append(
+            {
+                "method": method,
+                "length_m": res.length_px * grid.resolution_m,
+                "min_clearance_m": float(clearance[cells[:, 0], cells[:, 1]].min()) * grid.resolution_m,
+                "prepare_ms": sum(prep.values()),
+                "query_ms": sum(res.timings_ms.values()),
+                "vertices": res.vertices,
+                "edges": res.edges,
+            }
+        )
+        panels.append(
+            {"title": f"{method}: {rows[-1]['length_m']:.2f} m", "roadmap": roadmap, "path_rc": res.path_rc}
+        )
+    print(
+        f"map {map_path.name} ({grid.shape[1]}x{grid.shape[0]} cells, {grid.resolution_m} m/cell), "
+        f"start {query['start_px']}, goal {query['goal_px']}"
+    )
+    print(
+        f"{'method':>11} {'length m':>9} {'min clear m':>11} {'build ms':>9} {'query ms':>9} "
+        f"{'vertices':>8} {'edges':>6}"
+    )
     for r in rows:
-        print(f"{r['method']:>11} {r['length_m']:9.3f} {r['min_clearance_m']:11.3f} {r['prepare_ms']:9.3f} "
-              f"{r['query_ms']:9.3f} {r['vertices']:8d} {r['edges']:6d}")
+        print(
+            f"{r['method']:>11} {r['length_m']:9.3f} {r['min_clearance_m']:11.3f} {r['prepare_ms']:9.3f} "
+            f"{r['query_ms']:9.3f} {r['vertices']:8d} {r['edges']:6d}"
+        )
     out_dir.mkdir(parents=True, exist_ok=True)
     fig = plot_plans(out_dir / "demo_plans.png", grid, panels, start, goal)
     (out_dir / "demo_plans.json").write_text(json.dumps(rows, indent=2))

@@ -18,7 +18,6 @@ from companion.roadmap.planners import METHODS, PlannerOptions, PlanResult, make
 __all__ = ["add_commands", "PlanConfig", "run_plan", "parse_point"]
 
 
-
 def parse_point(text: str, what: str) -> tuple[float, float]:
     """``"X,Y"`` → (x, y) floats; InputError naming ``what`` otherwise."""
     parts = text.split(",")
@@ -57,8 +56,9 @@ class PlanConfig:
                 raise InputError(f"give exactly one of --{name} X,Y and --{name}-m X,Y")
 
 
-def _cell(grid: OccupancyGrid, px: tuple[float, float] | None, m: tuple[float, float] | None,
-          what: str) -> tuple[int, int]:
+def _cell(
+    grid: OccupancyGrid, px: tuple[float, float] | None, m: tuple[float, float] | None, what: str
+) -> tuple[int, int]:
     if px is None:
         assert m is not None
         px = tuple(grid.world_to_px(np.array([m]))[0])  # type: ignore[assignment]
@@ -97,7 +97,7 @@ def run_plan(cfg: PlanConfig) -> tuple[dict, PlanResult | None, int]:
         _maybe_plot(cfg, grid, roadmap, None, start, goal)
         return report, None, 3
     timings.update(result.timings_ms)
-    path_px = result.path_rc[:, ::-1]
+    path_px = np.rint(result.path_rc[:, ::-1]).astype(int)  # vertices are cell centres: integer X,Y
     report.update(
         status="ok",
         path_px=path_px.tolist(),
@@ -107,22 +107,39 @@ def run_plan(cfg: PlanConfig) -> tuple[dict, PlanResult | None, int]:
         timings_ms={k: round(v, 4) for k, v in timings.items()},
     )
     if result.smoothed_rc is not None and result.smoothed_length_px is not None:
-        report["smoothed_path_px"] = result.smoothed_rc[:, ::-1].tolist()
+        report["smoothed_path_px"] = np.rint(result.smoothed_rc[:, ::-1]).astype(int).tolist()
         report["smoothed_length_m"] = round(result.smoothed_length_px * grid.resolution_m, 6)
     _maybe_plot(cfg, grid, roadmap, result, start, goal)
     return report, result, 0
 
 
-def _maybe_plot(cfg: PlanConfig, grid: OccupancyGrid, roadmap, result: PlanResult | None,
-                start: tuple[int, int], goal: tuple[int, int]) -> None:
+def _maybe_plot(
+    cfg: PlanConfig,
+    grid: OccupancyGrid,
+    roadmap,
+    result: PlanResult | None,
+    start: tuple[int, int],
+    goal: tuple[int, int],
+) -> None:
     if cfg.plot is None:
         return
     from companion.plot import plot_plans
 
     title = f"{cfg.method}: " + (f"{result.length_px * grid.resolution_m:.2f} m" if result else "no path")
-    plot_plans(cfg.plot, grid, [{"title": title, "roadmap": roadmap,
-                                 "path_rc": None if result is None else result.path_rc,
-                                 "smoothed_rc": None if result is None else result.smoothed_rc}], start, goal)
+    plot_plans(
+        cfg.plot,
+        grid,
+        [
+            {
+                "title": title,
+                "roadmap": roadmap,
+                "path_rc": None if result is None else result.path_rc,
+                "smoothed_rc": None if result is None else result.smoothed_rc,
+            }
+        ],
+        start,
+        goal,
+    )
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
@@ -135,8 +152,13 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         goal_m=None if args.goal_m is None else parse_point(args.goal_m, "--goal-m"),
         invert=args.invert,
         resolution_m=args.resolution_m,
-        options=PlannerOptions(k=args.k, repair=not args.no_repair, maprm_samples=args.maprm_samples,
-                               seed=args.seed, smooth_clearance_px=args.smooth_clearance_px),
+        options=PlannerOptions(
+            k=args.k,
+            repair=not args.no_repair,
+            maprm_samples=args.maprm_samples,
+            seed=args.seed,
+            smooth_clearance_px=args.smooth_clearance_px,
+        ),
         json_out=args.json,
         plot=None if args.plot is None else Path(args.plot),
     )
@@ -144,8 +166,10 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if cfg.json_out:
         print(json.dumps(report))
     elif code == 0:
-        print(f"{report['method']}: path of {len(report['path_px'])} points, {report['length_m']:.3f} m; "
-              f"roadmap {report['vertices']} vertices, {report['edges']} edges")
+        print(
+            f"{report['method']}: path of {len(report['path_px'])} points, {report['length_m']:.3f} m; "
+            f"roadmap {report['vertices']} vertices, {report['edges']} edges"
+        )
         print("timings (ms): " + ", ".join(f"{k} {v:.3f}" for k, v in report["timings_ms"].items()))
     if code == 3:
         print(f"no path: {report['reason']}", file=sys.stderr)
@@ -154,20 +178,30 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plan", help="plan one path on a map")
-    p.add_argument("--map", required=True, help="map file: PNG/BMP (white = obstacle), ROS YAML, MovingAI .map, .npy")
+    p.add_argument(
+        "--map", required=True, help="map file: PNG/BMP (white = obstacle), ROS YAML, MovingAI .map, .npy"
+    )
     p.add_argument("--start", help="start X,Y in image cells (X = column, Y = row, row 0 at the top)")
     p.add_argument("--goal", help="goal X,Y in image cells")
     p.add_argument("--start-m", help="start x,y in world metres (ROS map frame)")
     p.add_argument("--goal-m", help="goal x,y in world metres")
     p.add_argument("--method", choices=METHODS, default="skelunet", help="planner (default: skelunet)")
-    p.add_argument("--k", type=int, default=PlannerOptions.k, help="roadmap neighbours per vertex (default 6)")
+    p.add_argument(
+        "--k", type=int, default=PlannerOptions.k, help="roadmap neighbours per vertex (default 6)"
+    )
     p.add_argument("--no-repair", action="store_true", help="do not join broken roadmap components")
     p.add_argument("--maprm-samples", type=int, default=PlannerOptions.maprm_samples)
     p.add_argument("--seed", type=int, default=0, help="random seed (MAPRM sampling)")
-    p.add_argument("--smooth-clearance-px", type=float, default=None,
-                   help="also report a shortcut-smoothed path keeping this clearance (cells)")
+    p.add_argument(
+        "--smooth-clearance-px",
+        type=float,
+        default=None,
+        help="also report a shortcut-smoothed path keeping this clearance (cells)",
+    )
     p.add_argument("--invert", action="store_true", help="image maps: dark = obstacle")
-    p.add_argument("--resolution-m", type=float, default=None, help="image maps: metres per cell (default 0.125)")
+    p.add_argument(
+        "--resolution-m", type=float, default=None, help="image maps: metres per cell (default 0.125)"
+    )
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--plot", help="write a PNG of map, skeleton, roadmap and path")
     p.set_defaults(func=_cmd_plan)

@@ -38,7 +38,9 @@ class DungeonParams:
         if not 1 <= self.room_side_min_px <= self.room_side_max_px:
             raise ValueError(f"bad room side range {self.room_side_min_px}..{self.room_side_max_px}")
         if not 1 <= self.corridor_width_min_px <= self.corridor_width_max_px:
-            raise ValueError(f"bad corridor width range {self.corridor_width_min_px}..{self.corridor_width_max_px}")
+            raise ValueError(
+                f"bad corridor width range {self.corridor_width_min_px}..{self.corridor_width_max_px}"
+            )
         if not 0.0 <= self.join_probability <= 1.0:
             raise ValueError(f"join_probability must lie in [0, 1], got {self.join_probability}")
 
@@ -74,7 +76,9 @@ def _draw_rect(obstacle: np.ndarray, r0: int, c0: int, r1: int, c1: int) -> None
         obstacle[r0:r1, c0:c1] = 0
 
 
-def generate_dungeon(rng: np.random.Generator, params: DungeonParams | None = None) -> tuple[np.ndarray, DungeonSpec]:
+def generate_dungeon(
+    rng: np.random.Generator, params: DungeonParams | None = None
+) -> tuple[np.ndarray, DungeonSpec]:
     """Draw one dungeon map.
 
     Parameters
@@ -156,15 +160,26 @@ def write_dungeon_set(
         rows = tqdm(rows, desc="dungeons", unit="map")
     with open(out_dir / "maps.csv", "w", newline="") as fh:
         writer = csv.writer(fh)
-        writer.writerow(["file", "seed", "index", "size_px", "n_rooms", "n_joins", "free_fraction", "rooms", "corridors"])
+        writer.writerow(
+            ["file", "seed", "index", "size_px", "n_rooms", "n_joins", "free_fraction", "rooms", "corridors"]
+        )
         for i in rows:
             path = out_dir / f"dungeon_{i:05d}.png"
             cv2.imwrite(str(path), maps[i] * 255)
             paths.append(path)
             spec = specs[i]
-            writer.writerow([
-                path.name, seed, i, p.size_px, len(spec.rooms), sum(c[1] for c in spec.corridors),
-                f"{float((maps[i] == 0).mean()):.4f}", json.dumps(spec.rooms), json.dumps(spec.corridors),
-            ])
+            writer.writerow(
+                [
+                    path.name,
+                    seed,
+                    i,
+                    p.size_px,
+                    len(spec.rooms),
+                    sum(c[1] for c in spec.corridors),
+                    f"{float((maps[i] == 0).mean()):.4f}",
+                    json.dumps(spec.rooms),
+                    json.dumps(spec.corridors),
+                ]
+            )
     (out_dir / "params.json").write_text(json.dumps({"seed": seed, "count": count, **asdict(p)}, indent=2))
     return paths

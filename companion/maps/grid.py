@@ -69,7 +69,9 @@ class OccupancyGrid:
     def px_to_cell(self, x_px: float, y_px: float) -> tuple[int, int]:
         """(row, col) of the cell holding image point (x, y); raises InputError outside the map."""
         if not (np.isfinite(x_px) and np.isfinite(y_px)) or not self.contains_px(x_px, y_px):
-            raise InputError(f"point X,Y = {x_px:g},{y_px:g} lies outside the {self.shape[1]}x{self.shape[0]} map")
+            raise InputError(
+                f"point X,Y = {x_px:g},{y_px:g} lies outside the {self.shape[1]}x{self.shape[0]} map"
+            )
         return int(np.floor(y_px + 0.5)), int(np.floor(x_px + 0.5))
 
     def px_to_world(self, px: np.ndarray) -> np.ndarray:
@@ -90,7 +92,11 @@ class OccupancyGrid:
 
     @classmethod
     def from_obstacles(
-        cls, obstacle: np.ndarray, *, resolution_m: float = PAPER_RESOLUTION_M, origin_m: tuple[float, float] = (0.0, 0.0)
+        cls,
+        obstacle: np.ndarray,
+        *,
+        resolution_m: float = PAPER_RESOLUTION_M,
+        origin_m: tuple[float, float] = (0.0, 0.0),
     ) -> OccupancyGrid:
         """Grid from an obstacle mask (nonzero = obstacle), the paper's convention."""
         return cls(free=np.asarray(obstacle) == 0, resolution_m=resolution_m, origin_m=origin_m)

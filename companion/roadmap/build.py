@@ -48,12 +48,20 @@ def build_roadmap(
     t = time.perf_counter()
     skeleton = np.asarray(skeletonizer.skeletonize(grid.free), dtype=bool)
     if skeleton.shape != grid.shape:
-        raise InputError(f"skeletonizer {skeletonizer.name!r} returned shape {skeleton.shape}, map is {grid.shape}")
+        raise InputError(
+            f"skeletonizer {skeletonizer.name!r} returned shape {skeleton.shape}, map is {grid.shape}"
+        )
     skeleton &= grid.free
     timings["skeleton"] = _lap(t)
     return roadmap_from_vertices(
-        grid, np.argwhere(skeleton), method=skeletonizer.name, k=k, repair=repair, polygons=polygons,
-        skeleton=skeleton, timings_ms=timings,
+        grid,
+        np.argwhere(skeleton),
+        method=skeletonizer.name,
+        k=k,
+        repair=repair,
+        polygons=polygons,
+        skeleton=skeleton,
+        timings_ms=timings,
     )
 
 

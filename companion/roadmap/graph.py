@@ -25,7 +25,7 @@ from companion.errors import InputError, MapFormatError, NoPathError
 from companion.maps.grid import OccupancyGrid
 from companion.roadmap.collision import segment_collides, segments_collide
 
-__all__ = ["Roadmap", "RoadmapPath", "knn_edges", "free_regions", "DEFAULT_K"]
+__all__ = ["Roadmap", "RoadmapPath", "knn_edges", "free_regions", "check_query", "DEFAULT_K"]
 
 DEFAULT_K = 6
 _FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
@@ -61,6 +61,26 @@ def knn_edges(vertices_rc: np.ndarray, occupied: np.ndarray, k: int) -> tuple[np
     edges = np.stack([lo[ok], hi[ok]], axis=1)
     lengths = np.hypot(*(vertices_rc[edges[:, 0]] - vertices_rc[edges[:, 1]]).T.astype(np.float64))
     return edges, lengths
+
+
+def check_query(
+    grid: OccupancyGrid, labels: np.ndarray, start_rc: tuple[int, int], goal_rc: tuple[int, int]
+) -> tuple[tuple[int, int], tuple[int, int]]:
+    """Validate a query's cells: on the map (else InputError), free and in one free region (else
+    NoPathError with the reason). ``labels`` from :func:`free_regions`. Returns the cells as int tuples."""
+    cells = []
+    h, w = grid.shape
+    for cell, what in ((start_rc, "start"), (goal_rc, "goal")):
+        r, c = int(cell[0]), int(cell[1])
+        if not (0 <= r < h and 0 <= c < w):
+            raise InputError(f"{what} X,Y = {c},{r} lies outside the {w}x{h} map")
+        if not grid.free[r, c]:
+            raise NoPathError(f"{what} {c},{r} lies in an obstacle or unknown cell")
+        cells.append((r, c))
+    s, g = cells
+    if labels[s] != labels[g]:
+        raise NoPathError(f"start {s[1]},{s[0]} and goal {g[1]},{g[0]} lie in different free regions")
+    return s, g
 
 
 @dataclass(frozen=True)
@@ -156,13 +176,8 @@ class Roadmap:
             Start or goal in an obstacle, in different free regions, or not joined by the roadmap.
         """
         t0 = time.perf_counter()
-        s = self._check_cell(start_rc, "start")
-        g = self._check_cell(goal_rc, "goal")
-        rs, rg = int(self._labels[s]), int(self._labels[g])
-        if rs != rg:
-            raise NoPathError(
-                f"start {s[1]},{s[0]} and goal {g[1]},{g[0]} lie in different free regions"
-            )
+        s, g = check_query(self.grid, self._labels, start_rc, goal_rc)
+        rs = rg = int(self._labels[s])
         if s == g:
             return RoadmapPath(np.array([s], dtype=float), 0.0, (), {"query": _ms(t0)})
         s_v, s_lead = self._join(s, rs, "start")
@@ -175,15 +190,6 @@ class Roadmap:
         length = float(np.hypot(*np.diff(path, axis=0).T).sum()) if len(path) > 1 else 0.0
         timings = {"connect": (t1 - t0) * 1e3, "search": (t2 - t1) * 1e3}
         return RoadmapPath(path, length, tuple(chain), timings)
-
-    def _check_cell(self, cell: tuple[int, int], what: str) -> tuple[int, int]:
-        r, c = int(cell[0]), int(cell[1])
-        h, w = self.grid.shape
-        if not (0 <= r < h and 0 <= c < w):
-            raise InputError(f"{what} X,Y = {c},{r} lies outside the {w}x{h} map")
-        if not self.grid.free[r, c]:
-            raise NoPathError(f"{what} {c},{r} lies in an obstacle or unknown cell")
-        return r, c
 
     def _join(self, cell: tuple[int, int], region: int, what: str) -> tuple[int, list[tuple[int, int]]]:
         """The vertex a query point joins: the nearest visible one of its region, or, when it sees none,
@@ -217,8 +223,9 @@ class Roadmap:
         from companion.roadmap.grid_astar import grid_astar
 
         target = int(in_region[np.argmin(np.hypot(*(self.vertices_rc[in_region] - cell).T))])
-        grid_path, _ = grid_astar(self.grid.free, cell, tuple(self.vertices_rc[target]))
-        return target, [tuple(int(v) for v in rc) for rc in grid_path[:-1]]
+        tr, tc = self.vertices_rc[target]
+        grid_path, _ = grid_astar(self.grid.free, cell, (int(tr), int(tc)))
+        return target, [(int(r), int(c)) for r, c in grid_path[:-1]]
 
     def _astar(self, s: int, g: int) -> tuple[list[int], float]:
         if s == g:

@@ -32,7 +32,7 @@ def maprm_vertices(free: np.ndarray, n_samples: int, rng: np.random.Generator) -
     cells = np.argwhere(free)
     if cells.size == 0:
         return np.zeros((0, 2), dtype=np.int64)
-    axis = np.asarray(medial_axis(free.copy()), dtype=bool) & free
+    axis = np.asarray(medial_axis(free.copy(), rng=0), dtype=bool) & free
     dist = ndimage.distance_transform_edt(free)
     p = cells[rng.integers(0, len(cells), size=n_samples)].astype(np.int64)
     h, w = free.shape

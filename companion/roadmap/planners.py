@@ -15,7 +15,7 @@ import numpy as np
 
 from companion.errors import InputError
 from companion.maps.grid import OccupancyGrid
-from companion.roadmap.graph import DEFAULT_K, Roadmap
+from companion.roadmap.graph import DEFAULT_K, Roadmap, check_query, free_regions
 
 __all__ = ["Planner", "PlanResult", "PlannerOptions", "make_planner", "METHODS"]
 
@@ -115,6 +115,7 @@ class GridAStarPlanner:
 
     def prepare(self, grid: OccupancyGrid) -> dict[str, float]:
         self.grid = grid
+        self._labels, _ = free_regions(grid.free)
         return {}
 
     def plan(self, start_rc: tuple[int, int], goal_rc: tuple[int, int]) -> PlanResult:
@@ -123,6 +124,7 @@ class GridAStarPlanner:
         if self.grid is None:
             raise RuntimeError("prepare(grid) must be called before plan()")
         t = time.perf_counter()
+        check_query(self.grid, self._labels, start_rc, goal_rc)
         path, length = grid_astar(self.grid.free, start_rc, goal_rc)
         timings = {"search": (time.perf_counter() - t) * 1e3}
         result = PlanResult(self.name, np.asarray(path, dtype=float), float(length), timings)

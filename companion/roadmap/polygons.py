@@ -40,7 +40,9 @@ def boundary_rings(occupied: np.ndarray) -> list[np.ndarray]:
     """
     occ = np.pad(np.asarray(occupied, dtype=bool), 1)
     h, w = occ.shape
-    nv = w + 1  # lattice points per lattice row; point (i, j) sits at x = j − 1.5, y = i − 1.5 after unpadding
+    nv = (
+        w + 1
+    )  # lattice points per lattice row; point (i, j) sits at x = j − 1.5, y = i − 1.5 after unpadding
     above, below = occ[:-1, :], occ[1:, :]
     left, right = occ[:, :-1], occ[:, 1:]
     # Horizontal cracks at lattice row i (1..h-1) between column j and j+1.

@@ -9,7 +9,13 @@ import numpy as np
 
 from companion.errors import InputError
 
-__all__ = ["Skeletonizer", "register_skeletonizer", "get_skeletonizer", "skeletonizer_names", "check_free_mask"]
+__all__ = [
+    "Skeletonizer",
+    "register_skeletonizer",
+    "get_skeletonizer",
+    "skeletonizer_names",
+    "check_free_mask",
+]
 
 
 @runtime_checkable

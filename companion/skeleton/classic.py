@@ -29,7 +29,7 @@ def zhang_suen(free: np.ndarray) -> np.ndarray:
 def medial_axis_skeleton(free: np.ndarray) -> np.ndarray:
     """Medial axis of the free space (scikit-image): bool (H, W) → bool (H, W), a subset of ``free``."""
     free = check_free_mask(free)
-    return np.asarray(medial_axis(free.copy()), dtype=bool) & free
+    return np.asarray(medial_axis(free.copy(), rng=0), dtype=bool) & free
 
 
 class ZhangSuenSkeletonizer:

@@ -1,0 +1,80 @@
+import numpy as np
+import pytest
+
+from companion.errors import InputError, NoPathError
+from companion.maps.dungeon import generate_dungeons
+from companion.maps.grid import OccupancyGrid
+from companion.roadmap.graph import free_regions
+from companion.roadmap.planners import METHODS, PlannerOptions, make_planner
+from tests.companion.roadmap.supercover import walk_collides
+
+
+def _available(method):
+    try:
+        p = make_planner(method)
+        p.prepare(OccupancyGrid(free=np.ones((8, 8), bool)))
+    except InputError as exc:
+        assert "model" in str(exc)  # only the learned skeleton may be missing, and it says why
+        return False
+    return True
+
+
+@pytest.mark.parametrize("method", [m for m in METHODS])
+def test_every_planner_keeps_the_invariants(method):
+    if not _available(method):
+        pytest.skip("no SkelUnet model in this checkout")
+    maps, _ = generate_dungeons(5, seed=31)
+    rng = np.random.default_rng(4)
+    astar = make_planner("astar")
+    for m in maps:
+        grid = OccupancyGrid.from_obstacles(m)
+        labels, _ = free_regions(grid.free)
+        planner = make_planner(method, PlannerOptions(maprm_samples=300))
+        planner.prepare(grid)
+        astar.prepare(grid)
+        cells = np.argwhere(grid.free)
+        for _ in range(10):
+            s, g = (tuple(int(v) for v in cells[i]) for i in rng.integers(0, len(cells), 2))
+            if labels[s] != labels[g]:
+                with pytest.raises(NoPathError):
+                    planner.plan(s, g)
+                continue
+            res = planner.plan(s, g)
+            p = res.path_rc
+            assert tuple(p[0]) == s and tuple(p[-1]) == g
+            for a, b in zip(p[:-1], p[1:], strict=True):
+                assert not walk_collides(grid.occupied, (a[1], a[0]), (b[1], b[0]))
+            # Grid A* is optimal on the 8-connected grid; any-angle roadmap paths can beat it by up to
+            # the octile/Euclidean ratio (1.0824), never more.
+            assert res.length_px >= astar.plan(s, g).length_px / 1.0824 - 1e-6
+
+
+def test_maprm_is_deterministic_from_the_seed():
+    grid = OccupancyGrid.from_obstacles(generate_dungeons(1, seed=3)[0][0])
+    a = make_planner("maprm", PlannerOptions(seed=5))
+    b = make_planner("maprm", PlannerOptions(seed=5))
+    a.prepare(grid)
+    b.prepare(grid)
+    np.testing.assert_array_equal(a.roadmap.vertices_rc, b.roadmap.vertices_rc)
+
+
+def test_smoothing_shortens_and_keeps_clearance():
+    grid = OccupancyGrid.from_obstacles(generate_dungeons(1, seed=12)[0][0])
+    planner = make_planner("zhang-suen", PlannerOptions(smooth_clearance_px=1.0))
+    planner.prepare(grid)
+    cells = np.argwhere(grid.free)
+    labels, _ = free_regions(grid.free)
+    s, g = tuple(cells[0]), tuple(cells[-1])
+    if labels[s] != labels[g]:
+        g = tuple(cells[labels[cells[:, 0], cells[:, 1]] == labels[s]][-1])
+    res = planner.plan(s, g)
+    assert res.smoothed_length_px is not None and res.smoothed_length_px <= res.length_px + 1e-9
+    for a, b in zip(res.smoothed_rc[:-1], res.smoothed_rc[1:], strict=True):
+        assert not walk_collides(grid.occupied, (a[1], a[0]), (b[1], b[0]))
+
+
+def test_bad_options():
+    with pytest.raises(InputError, match="k must be"):
+        PlannerOptions(k=0)
+    with pytest.raises(InputError, match="unknown method"):
+        make_planner("rrt")

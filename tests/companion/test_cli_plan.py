@@ -1,0 +1,207 @@
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from companion.cli import main
+
+ROOM = np.ones((32, 48), np.uint8)
+ROOM[2:14, 2:20] = 0
+ROOM[8:11, 20:30] = 0  # a corridor to the second room
+ROOM[2:20, 30:46] = 0
+ROOM[24:30, 4:12] = 0  # a separate closet
+
+
+@pytest.fixture()
+def map_png(tmp_path):
+    path = tmp_path / "room.png"
+    cv2.imwrite(str(path), ROOM * 255)
+    return path
+
+
+def _run(argv, capsys):
+    code = main(argv)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.parametrize("method", ["zhang-suen", "astar", "maprm"])
+def test_plan_json(map_png, capsys, method):
+    code, out, _ = _run(
+        ["plan", "--map", str(map_png), "--start", "5,5", "--goal", "40,15", "--method", method, "--json"],
+        capsys,
+    )
+    assert code == 0
+    rep = json.loads(out)
+    assert rep["status"] == "ok" and rep["method"] == method
+    assert rep["path_px"][0] == [5, 5] and rep["path_px"][-1] == [40, 15]
+    assert len(rep["path_m"]) == len(rep["path_px"])
+    # 0.125 m cells, origin at the bottom-left corner: cell (x=5, y=5) centre is at (0.6875, 3.3125) m.
+    assert rep["path_m"][0] == pytest.approx([0.6875, (32 - 5 - 0.5) * 0.125])
+    assert rep["length_m"] == pytest.approx(rep["length_px"] * 0.125)
+    assert rep["length_m"] >= np.hypot(35, 10) * 0.125 / 1.0001
+    assert isinstance(rep["timings_ms"], dict) and rep["timings_ms"]
+    assert {"vertices", "edges"} <= rep.keys()
+    for x, y in rep["path_px"]:
+        assert ROOM[y, x] == 0
+
+
+def test_plan_in_metres_and_plot(map_png, tmp_path, capsys):
+    plot = tmp_path / "plan.png"
+    code, out, _ = _run(
+        [
+            "plan",
+            "--map",
+            str(map_png),
+            "--start-m",
+            "0.7,3.3",
+            "--goal-m",
+            "5.0,2.3",
+            "--method",
+            "zhang-suen",
+            "--json",
+            "--plot",
+            str(plot),
+        ],
+        capsys,
+    )
+    assert code == 0
+    rep = json.loads(out)
+    assert rep["path_px"][0] == [5, 5]
+    img = cv2.imread(str(plot))
+    assert img is not None and img.shape[0] > 100
+
+
+def test_no_path_exit_3(map_png, capsys):
+    code, out, err = _run(
+        [
+            "plan",
+            "--map",
+            str(map_png),
+            "--start",
+            "5,5",
+            "--goal",
+            "6,26",
+            "--method",
+            "zhang-suen",
+            "--json",
+        ],
+        capsys,
+    )
+    assert code == 3
+    assert json.loads(out)["status"] == "no_path"
+    assert "different free regions" in err
+    code, _, err = _run(
+        ["plan", "--map", str(map_png), "--start", "0,0", "--goal", "6,26", "--method", "astar"], capsys
+    )
+    assert code == 3 and "obstacle" in err
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--start", "5,5", "--goal", "99,5"], "outside"),
+        (["--start", "5;5", "--goal", "6,6"], "X,Y"),
+        (["--start", "nan,5", "--goal", "6,6"], "finite"),
+        (["--goal", "6,6"], "exactly one"),
+    ],
+)
+def test_bad_input_exit_2(map_png, capsys, args, needle):
+    code, _, err = _run(["plan", "--map", str(map_png), "--method", "astar", *args], capsys)
+    assert code == 2 and needle in err and "Traceback" not in err
+
+
+def test_missing_and_corrupt_files_exit_2(tmp_path, capsys):
+    code, _, err = _run(
+        ["plan", "--map", str(tmp_path / "nope.png"), "--start", "1,1", "--goal", "2,2"], capsys
+    )
+    assert code == 2 and err.count("\n") == 1
+    bad = tmp_path / "bad.png"
+    bad.write_bytes(b"\x89PNG garbage")
+    code, _, err = _run(
+        ["plan", "--map", str(bad), "--start", "1,1", "--goal", "2,2", "--method", "astar"], capsys
+    )
+    assert code == 2 and err.count("\n") == 1
+
+
+def test_subprocess_one_line_no_traceback(tmp_path):
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "companion",
+            "plan",
+            "--map",
+            str(tmp_path / "x.yaml"),
+            "--start",
+            "1,1",
+            "--goal",
+            "2,2",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=Path(__file__).resolve().parents[2],
+    )
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_bench_plan_writes_csv(tmp_path, capsys):
+    maps = tmp_path / "maps"
+    maps.mkdir()
+    cv2.imwrite(str(maps / "a.png"), ROOM * 255)
+    cv2.imwrite(str(maps / "b.png"), np.pad(ROOM, 2, constant_values=1) * 255)
+    out = tmp_path / "r.csv"
+    code, stdout, _ = _run(
+        [
+            "bench",
+            "plan",
+            "--maps",
+            str(maps),
+            "--methods",
+            "zhang-suen,astar",
+            "--queries",
+            "5",
+            "--out",
+            str(out),
+        ],
+        capsys,
+    )
+    assert code == 0 and out.exists()
+    lines = out.read_text().strip().splitlines()
+    assert len(lines) == 1 + 2 * 2 * 5
+    assert "solved" in stdout
+
+
+def test_bench_plan_movingai_scen(capsys, tmp_path):
+    data = Path(__file__).resolve().parents[3] / "shared" / "data" / "movingai"
+    if not data.is_dir():
+        data = Path("/work/shared/data/movingai")
+    out = tmp_path / "scen.csv"
+    code, _, _ = _run(
+        [
+            "bench",
+            "plan",
+            "--maps",
+            str(data),
+            "--scen",
+            str(data / "random-32-32-10-random-1.scen"),
+            "--methods",
+            "astar",
+            "--out",
+            str(out),
+        ],
+        capsys,
+    )
+    assert code == 0
+    import csv
+
+    rows = list(csv.DictReader(out.open()))
+    assert rows and all(r["status"] == "ok" for r in rows)
+    for r in rows:
+        assert float(r["length_px"]) == pytest.approx(float(r["optimal_px"]), abs=1e-4)
