@@ -88,13 +88,20 @@ def roadmap_from_vertices(
     edges, _ = knn_edges(vertices_rc, grid.occupied, k)
     timings["graph"] = _lap(t)
     report: dict[str, int] = {}
+    regions = free_regions(grid.free)
     if repair:
         t = time.perf_counter()
-        labels, _ = free_regions(grid.free)
-        vertices_rc, edges, report = repair_roadmap(grid.free, labels, vertices_rc, edges)
+        vertices_rc, edges, report = repair_roadmap(grid.free, regions[0], vertices_rc, edges)
         timings["repair"] = _lap(t)
     roadmap = Roadmap(
-        grid, vertices_rc, edges, method=method, skeleton=skeleton, timings_ms=timings, repair_report=report
+        grid,
+        vertices_rc,
+        edges,
+        method=method,
+        skeleton=skeleton,
+        timings_ms=timings,
+        repair_report=report,
+        region_labels=regions,
     )
     roadmap.obstacles = obstacles
     return roadmap

@@ -21,7 +21,10 @@ __all__ = ["segments_collide", "segment_collides", "touched_cells"]
 
 def _to_doubled(points: np.ndarray) -> np.ndarray:
     """Points (N, 2) as (x, y) with integer or half-integer coordinates → doubled int64 coordinates."""
-    doubled = np.asarray(points, dtype=np.float64) * 2.0
+    points = np.asarray(points)
+    if np.issubdtype(points.dtype, np.integer):
+        return points.astype(np.int64) * 2
+    doubled = points.astype(np.float64) * 2.0
     rounded = np.rint(doubled)
     if not np.allclose(doubled, rounded, atol=1e-9):
         raise ValueError("segment endpoints must have integer or half-integer coordinates")
@@ -112,8 +115,8 @@ def segments_collide(blocked: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.
     -------
     ndarray of bool, shape (N,)
     """
-    p0 = np.asarray(p0, dtype=np.float64).reshape(-1, 2)
-    p1 = np.asarray(p1, dtype=np.float64).reshape(-1, 2)
+    p0 = np.asarray(p0).reshape(-1, 2)
+    p1 = np.asarray(p1).reshape(-1, 2)
     if p0.shape != p1.shape:
         raise ValueError(f"p0 and p1 must have the same shape, got {p0.shape} and {p1.shape}")
     n = p0.shape[0]

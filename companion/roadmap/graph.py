@@ -56,7 +56,7 @@ def knn_edges(vertices_rc: np.ndarray, occupied: np.ndarray, k: int) -> tuple[np
     hi = np.maximum(src, dst)
     key = np.unique(lo * n + hi)
     lo, hi = key // n, key % n
-    pts = vertices_rc[:, ::-1].astype(np.float64)  # (x = col, y = row) for the collision kernel
+    pts = vertices_rc[:, ::-1]  # (x = col, y = row) for the collision kernel
     ok = ~segments_collide(occupied, pts[lo], pts[hi])
     edges = np.stack([lo[ok], hi[ok]], axis=1)
     lengths = np.hypot(*(vertices_rc[edges[:, 0]] - vertices_rc[edges[:, 1]]).T.astype(np.float64))
@@ -115,6 +115,7 @@ class Roadmap:
         skeleton: np.ndarray | None = None,
         timings_ms: dict[str, float] | None = None,
         repair_report: dict[str, int] | None = None,
+        region_labels: tuple[np.ndarray, int] | None = None,
     ) -> None:
         self.grid = grid
         self.vertices_rc = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
@@ -125,7 +126,7 @@ class Roadmap:
         self.repair_report = dict(repair_report or {})
         self.obstacles: list | None = None  # shapely polygons (image frame) when built with polygons=True
         self._occupied = grid.occupied
-        self._labels, self.region_count = free_regions(grid.free)
+        self._labels, self.region_count = free_regions(grid.free) if region_labels is None else region_labels
         self.vertex_region = (
             self._labels[self.vertices_rc[:, 0], self.vertices_rc[:, 1]]
             if len(self.vertices_rc)
@@ -137,15 +138,16 @@ class Roadmap:
         self._adjacency = self._build_adjacency()
 
     # ----------------------------------------------------------------------------------------------
-    def _build_adjacency(self) -> list[list[tuple[int, float]]]:
-        adj: list[list[tuple[int, float]]] = [[] for _ in range(len(self.vertices_rc))]
-        if len(self.edges):
-            d = self.vertices_rc[self.edges[:, 0]] - self.vertices_rc[self.edges[:, 1]]
-            lengths = np.hypot(d[:, 0], d[:, 1]).tolist()
-            for (i, j), w in zip(self.edges.tolist(), lengths, strict=True):
-                adj[i].append((j, w))
-                adj[j].append((i, w))
-        return adj
+    def _build_adjacency(self) -> tuple[list[int], list[int], list[float]]:
+        """CSR adjacency as plain lists (indptr, neighbour, length), fastest to walk from Python."""
+        n = len(self.vertices_rc)
+        src = np.concatenate([self.edges[:, 0], self.edges[:, 1]])
+        dst = np.concatenate([self.edges[:, 1], self.edges[:, 0]])
+        order = np.argsort(src, kind="stable")
+        src, dst = src[order], dst[order]
+        d = self.vertices_rc[src] - self.vertices_rc[dst]
+        indptr = np.searchsorted(src, np.arange(n + 1))
+        return indptr.tolist(), dst.tolist(), np.hypot(d[:, 0], d[:, 1]).tolist()
 
     @property
     def vertex_count(self) -> int:
@@ -232,7 +234,7 @@ class Roadmap:
             return [s], 0.0
         xy = self._xy_list
         gx, gy = xy[g]
-        adj = self._adjacency
+        indptr, nbr, wt = self._adjacency
         best = {s: 0.0}
         parent = {s: -1}
         open_heap = [(math.hypot(xy[s][0] - gx, xy[s][1] - gy), 0.0, s)]
@@ -247,8 +249,9 @@ class Roadmap:
                     chain.append(parent[chain[-1]])
                 return chain[::-1], cost
             closed.add(v)
-            for u, w in adj[v]:
-                nc = cost + w
+            for e in range(indptr[v], indptr[v + 1]):
+                u = nbr[e]
+                nc = cost + wt[e]
                 if nc < best.get(u, math.inf):
                     best[u] = nc
                     parent[u] = v

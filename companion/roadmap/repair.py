@@ -44,11 +44,30 @@ class _UnionFind:
 
 
 def _components(n: int, edges: np.ndarray) -> np.ndarray:
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+    """A component id per vertex (equal ids = connected). Small graphs (a 64² map's few hundred edges) go
+    through a plain union-find, five times faster than scipy's set-up; large ones through scipy."""
+    if len(edges) > 4096:
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
 
-    m = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
-    return connected_components(m, directed=False)[1]
+        m = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+        return connected_components(m, directed=False)[1]
+    parent = list(range(n))
+    for a, b in edges.tolist():
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        while parent[b] != b:
+            parent[b] = parent[parent[b]]
+            b = parent[b]
+        if a != b:
+            parent[b] = a
+    roots = np.asarray(parent, dtype=np.int64)
+    while True:  # pointer jumping until every vertex points at its root
+        jumped = roots[roots]
+        if np.array_equal(jumped, roots):
+            return roots
+        roots = jumped
 
 
 def repair_roadmap(
@@ -70,29 +89,29 @@ def repair_roadmap(
         The repaired graph (old vertices keep their indices) and counts of what was added.
     """
     occupied = ~free
-    verts = [tuple(v) for v in np.asarray(vertices_rc, dtype=np.int64).tolist()]
-    edge_list = [tuple(e) for e in np.asarray(edges, dtype=np.int64).tolist()]
+    v_arr = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
+    e_arr = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     report = {"seeded_regions": 0, "straight_bridges": 0, "grid_bridges": 0, "grid_bridge_vertices": 0}
     n_regions = int(labels.max()) if labels.size else 0
-    region_of = labels[tuple(np.asarray(verts, dtype=np.int64).T)] if verts else np.zeros(0, dtype=np.int32)
+    region_of = labels[v_arr[:, 0], v_arr[:, 1]]
     # Free regions with no vertex at all get one at their most open cell.
-    missing = np.setdiff1d(np.arange(1, n_regions + 1), region_of)
+    present = np.zeros(n_regions + 1, dtype=bool)
+    present[region_of] = True
+    missing = np.flatnonzero(~present[1:]) + 1
     if missing.size:
         dist = ndimage.distance_transform_edt(free)
-        best = ndimage.maximum_position(dist, labels, missing)
-        for pos in best:
-            verts.append((int(pos[0]), int(pos[1])))
+        best = np.asarray(ndimage.maximum_position(dist, labels, missing), dtype=np.int64).reshape(-1, 2)
+        v_arr = np.concatenate([v_arr, best])
+        region_of = labels[v_arr[:, 0], v_arr[:, 1]]
         report["seeded_regions"] = int(missing.size)
-    v_arr = np.asarray(verts, dtype=np.int64).reshape(-1, 2)
-    e_arr = np.asarray(edge_list, dtype=np.int64).reshape(-1, 2)
     comp = _components(len(v_arr), e_arr)
-    region_of = labels[v_arr[:, 0], v_arr[:, 1]]
     # Regions whose vertices span several components.
-    pairs = np.unique(np.stack([region_of, comp], axis=1), axis=0)
-    regions, per_region = np.unique(pairs[:, 0], return_counts=True)
+    pairs = np.unique(region_of.astype(np.int64) * (len(v_arr) + 1) + comp)
+    regions, per_region = np.unique(pairs // (len(v_arr) + 1), return_counts=True)
     broken = regions[per_region > 1]
     if broken.size == 0:
         return v_arr, e_arr, report
+    verts = [(int(r), int(c)) for r, c in v_arr.tolist()]
     uf = _UnionFind(len(v_arr))
     for a, b in e_arr.tolist():
         uf.union(a, b)

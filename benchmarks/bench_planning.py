@@ -1,0 +1,121 @@
+"""Planning benchmark: median time per stage and method on generated dungeons of 64², 256² and 1024².
+
+Peers measured in the same run: scikit-image's Zhang-Suen (``skeletonize(method="zhang")``) for the skeleton
+stage and pyastar2d's grid A* for queries. Prints a Markdown table; ``--out`` also writes it to a file.
+
+    python benchmarks/bench_planning.py [--quick] [--out table.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from skimage.morphology import skeletonize
+
+from companion.maps.dungeon import DungeonParams, generate_dungeons
+from companion.maps.grid import OccupancyGrid
+from companion.roadmap.build import build_roadmap
+from companion.roadmap.graph import free_regions
+from companion.roadmap.grid_astar import grid_astar, pyastar2d_path
+from companion.roadmap.maprm import build_maprm
+from companion.skeleton import ZhangSuenSkeletonizer, get_skeletonizer
+
+
+def _median_ms(fn: Callable[[], object], repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - t) * 1e3)
+    return float(np.median(times))
+
+
+def _queries(grid: OccupancyGrid, n: int, rng: np.random.Generator) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+    labels, _ = free_regions(grid.free)
+    biggest = np.argmax(np.bincount(labels.ravel())[1:]) + 1
+    cells = np.argwhere(labels == biggest)
+    pick = cells[rng.integers(0, len(cells), size=(n, 2))]
+    return [((int(a[0]), int(a[1])), (int(b[0]), int(b[1]))) for a, b in pick]
+
+
+def bench_size(size: int, n_maps: int, n_queries: int, repeats: int, seed: int) -> dict[str, float]:
+    params = DungeonParams() if size == 64 else DungeonParams().scaled(size)
+    maps, _ = generate_dungeons(n_maps, seed=seed, params=params)
+    rng = np.random.default_rng(seed)
+    zs = ZhangSuenSkeletonizer()
+    try:
+        skelunet = get_skeletonizer("skelunet")
+    except Exception:  # noqa: BLE001 - the learned model is optional for this table
+        skelunet = None
+    rows: dict[str, list[float]] = {}
+
+    def add(key: str, value: float) -> None:
+        rows.setdefault(key, []).append(value)
+
+    for m in maps:
+        grid = OccupancyGrid.from_obstacles(m)
+        free = grid.free.copy()
+        add("skimage zhang (peer)", _median_ms(lambda free=free: skeletonize(free, method="zhang"), repeats))
+        if skelunet is not None:
+            add("skelunet skeleton", _median_ms(lambda grid=grid: skelunet.skeletonize(grid.free), repeats))
+        builds = [build_roadmap(grid, zs) for _ in range(repeats)]
+        for stage in ("skeleton", "polygons", "graph", "repair"):
+            add(f"zs {stage}", float(np.median([b.timings_ms[stage] for b in builds])))
+        add("zs build (skeleton+polygons+graph)", float(np.median(
+            [b.timings_ms["skeleton"] + b.timings_ms["polygons"] + b.timings_ms["graph"] for b in builds])))
+        add("zs build with repair", float(np.median([sum(b.timings_ms.values()) for b in builds])))
+        rm = builds[0]
+        if skelunet is not None:
+            sk_builds = [build_roadmap(grid, skelunet) for _ in range(repeats)]
+            add("skelunet build with repair", float(np.median([sum(b.timings_ms.values()) for b in sk_builds])))
+        mp = build_maprm(grid, rng=np.random.default_rng(seed), n_samples=max(200, size * size // 40))
+        add("maprm build with repair", float(sum(mp.timings_ms.values())))
+        for s, g in _queries(grid, n_queries, rng):
+            add("zs roadmap query", _median_ms(lambda s=s, g=g: rm.query(s, g), repeats))
+            add("maprm roadmap query", _median_ms(lambda s=s, g=g: mp.query(s, g), repeats))
+            add("pyastar2d grid A* (peer)", _median_ms(lambda s=s, g=g: pyastar2d_path(grid.free, s, g), repeats))
+            if size <= 256:
+                add("grid A* (ours)", _median_ms(lambda s=s, g=g: grid_astar(grid.free, s, g), 1))
+    return {k: float(np.median(v)) for k, v in rows.items()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="fewer maps and repeats")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path)
+    args = ap.parse_args(argv)
+    plan = {64: (20, 10, 15), 256: (5, 8, 5), 1024: (2, 6, 3)}
+    if args.quick:
+        plan = {64: (5, 5, 5), 256: (2, 4, 3), 1024: (1, 3, 2)}
+    results = {size: bench_size(size, *cfg, seed=args.seed) for size, cfg in plan.items()}
+    keys: list[str] = []
+    for r in results.values():
+        keys.extend(k for k in r if k not in keys)
+    peers = {"skeleton": "skimage zhang (peer)", "query": "pyastar2d grid A* (peer)"}
+    lines = ["| stage / method (median ms) | " + " | ".join(f"{s}²" for s in results) + " |",
+             "|---|" + "---|" * len(results)]
+    for k in keys:
+        cells = []
+        for r in results.values():
+            if k not in r:
+                cells.append("–")
+                continue
+            peer = peers["query"] if "query" in k or "A*" in k else peers["skeleton"]
+            ratio = r[k] / r[peer] if peer in r and k != peer else None
+            cells.append(f"{r[k]:.3f}" + (f" ({ratio:.2f}×)" if ratio is not None else ""))
+        lines.append(f"| {k} | " + " | ".join(cells) + " |")
+    table = "\n".join(lines)
+    print("Ratios in parentheses: to skimage's Zhang-Suen (build stages) or to pyastar2d (queries), same run.")
+    print(table)
+    if args.out:
+        args.out.write_text(table + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
