@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +35,10 @@ def _median_ms(fn: Callable[[], object], repeats: int) -> float:
     return float(np.median(times))
 
 
-def _queries(grid: OccupancyGrid, n: int, rng: np.random.Generator) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+Query = tuple[tuple[int, int], tuple[int, int]]
+
+
+def _queries(grid: OccupancyGrid, n: int, rng: np.random.Generator) -> list[Query]:
     labels, _ = free_regions(grid.free)
     biggest = np.argmax(np.bincount(labels.ravel())[1:]) + 1
     cells = np.argwhere(labels == biggest)
@@ -65,21 +69,31 @@ def bench_size(size: int, n_maps: int, n_queries: int, repeats: int, seed: int) 
         builds = [build_roadmap(grid, zs) for _ in range(repeats)]
         for stage in ("skeleton", "polygons", "graph", "repair"):
             add(f"zs {stage}", float(np.median([b.timings_ms[stage] for b in builds])))
-        add("zs build (skeleton+polygons+graph)", float(np.median(
-            [b.timings_ms["skeleton"] + b.timings_ms["polygons"] + b.timings_ms["graph"] for b in builds])))
+        add(
+            "zs build (skeleton+polygons+graph)",
+            float(
+                np.median(
+                    [
+                        b.timings_ms["skeleton"] + b.timings_ms["polygons"] + b.timings_ms["graph"]
+                        for b in builds
+                    ]
+                )
+            ),
+        )
         add("zs build with repair", float(np.median([sum(b.timings_ms.values()) for b in builds])))
         rm = builds[0]
         if skelunet is not None:
             sk_builds = [build_roadmap(grid, skelunet) for _ in range(repeats)]
-            add("skelunet build with repair", float(np.median([sum(b.timings_ms.values()) for b in sk_builds])))
+            sk_ms = [sum(b.timings_ms.values()) for b in sk_builds]
+            add("skelunet build with repair", float(np.median(sk_ms)))
         mp = build_maprm(grid, rng=np.random.default_rng(seed), n_samples=max(200, size * size // 40))
         add("maprm build with repair", float(sum(mp.timings_ms.values())))
         for s, g in _queries(grid, n_queries, rng):
-            add("zs roadmap query", _median_ms(lambda s=s, g=g: rm.query(s, g), repeats))
-            add("maprm roadmap query", _median_ms(lambda s=s, g=g: mp.query(s, g), repeats))
-            add("pyastar2d grid A* (peer)", _median_ms(lambda s=s, g=g: pyastar2d_path(grid.free, s, g), repeats))
-            if size <= 256:
-                add("grid A* (ours)", _median_ms(lambda s=s, g=g: grid_astar(grid.free, s, g), 1))
+            add("zs roadmap query", _median_ms(partial(rm.query, s, g), repeats))
+            add("maprm roadmap query", _median_ms(partial(mp.query, s, g), repeats))
+            add("pyastar2d grid A* (peer)", _median_ms(partial(pyastar2d_path, grid.free, s, g), repeats))
+            if size <= 256:  # pure-Python grid A* takes about half a second a query at 1024²
+                add("grid A* (ours)", _median_ms(partial(grid_astar, grid.free, s, g), 1))
     return {k: float(np.median(v)) for k, v in rows.items()}
 
 
@@ -97,8 +111,10 @@ def main(argv: list[str] | None = None) -> int:
     for r in results.values():
         keys.extend(k for k in r if k not in keys)
     peers = {"skeleton": "skimage zhang (peer)", "query": "pyastar2d grid A* (peer)"}
-    lines = ["| stage / method (median ms) | " + " | ".join(f"{s}²" for s in results) + " |",
-             "|---|" + "---|" * len(results)]
+    lines = [
+        "| stage / method (median ms) | " + " | ".join(f"{s}²" for s in results) + " |",
+        "|---|" + "---|" * len(results),
+    ]
     for k in keys:
         cells = []
         for r in results.values():
@@ -110,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
             cells.append(f"{r[k]:.3f}" + (f" ({ratio:.2f}×)" if ratio is not None else ""))
         lines.append(f"| {k} | " + " | ".join(cells) + " |")
     table = "\n".join(lines)
-    print("Ratios in parentheses: to skimage's Zhang-Suen (build stages) or to pyastar2d (queries), same run.")
+    print("Ratios in parentheses: to skimage's Zhang-Suen (build stages) or pyastar2d (queries), same run.")
     print(table)
     if args.out:
         args.out.write_text(table + "\n")
