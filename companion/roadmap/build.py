@@ -46,12 +46,7 @@ def build_roadmap(
     """
     timings: dict[str, float] = {}
     t = time.perf_counter()
-    skeleton = np.asarray(skeletonizer.skeletonize(grid.free), dtype=bool)
-    if skeleton.shape != grid.shape:
-        raise InputError(
-            f"skeletonizer {skeletonizer.name!r} returned shape {skeleton.shape}, map is {grid.shape}"
-        )
-    skeleton &= grid.free
+    skeleton = _skeleton_at_its_scale(grid, skeletonizer)
     timings["skeleton"] = _lap(t)
     return roadmap_from_vertices(
         grid,
@@ -63,6 +58,32 @@ def build_roadmap(
         skeleton=skeleton,
         timings_ms=timings,
     )
+
+
+def _skeleton_at_its_scale(grid: OccupancyGrid, skeletonizer: Skeletonizer) -> np.ndarray:
+    """The skeleton on ``grid``'s cells. A skeletonizer with a working scale (``resolution_m``, e.g. the
+    model's 0.125 m/cell) sees the map resampled to that scale (conservatively: a coarse cell is free only if
+    all it covers is free), and each of its skeleton cells maps back to the fine cell under its centre."""
+    scale = getattr(skeletonizer, "resolution_m", None)
+    if scale is None or abs(scale - grid.resolution_m) <= 1e-9 * scale:
+        skeleton = np.asarray(skeletonizer.skeletonize(grid.free), dtype=bool)
+        if skeleton.shape != grid.shape:
+            raise InputError(
+                f"skeletonizer {skeletonizer.name!r} returned shape {skeleton.shape}, map is {grid.shape}"
+            )
+        return skeleton & grid.free
+    from companion.maps.resample import resample
+
+    coarse = resample(grid, scale)
+    coarse_skeleton = np.asarray(skeletonizer.skeletonize(coarse.free), dtype=bool) & coarse.free
+    cells = np.argwhere(coarse_skeleton)
+    px = grid.world_to_px(coarse.px_to_world(cells[:, ::-1].astype(float)))
+    rc = np.floor(px[:, ::-1] + 0.5).astype(np.int64)
+    h, w = grid.shape
+    inside = (rc[:, 0] >= 0) & (rc[:, 0] < h) & (rc[:, 1] >= 0) & (rc[:, 1] < w)
+    skeleton = np.zeros(grid.shape, dtype=bool)
+    skeleton[rc[inside, 0], rc[inside, 1]] = True
+    return skeleton & grid.free
 
 
 def roadmap_from_vertices(

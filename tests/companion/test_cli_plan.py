@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from companion.cli import main
+from tests.shared_data import SHARED_DATA
 
 ROOM = np.ones((32, 48), np.uint8)
 ROOM[2:14, 2:20] = 0
@@ -179,9 +180,7 @@ def test_bench_plan_writes_csv(tmp_path, capsys):
 
 
 def test_bench_plan_movingai_scen(capsys, tmp_path):
-    data = Path(__file__).resolve().parents[3] / "shared" / "data" / "movingai"
-    if not data.is_dir():
-        data = Path("/work/shared/data/movingai")
+    data = SHARED_DATA / "movingai"
     out = tmp_path / "scen.csv"
     code, _, _ = _run(
         [

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,9 +13,10 @@ from scipy.sparse.csgraph import dijkstra
 from companion.errors import InputError, NoPathError
 from companion.maps import load_movingai_map, load_scenarios
 from companion.roadmap.grid_astar import grid_astar, octile_length, pyastar2d_path
+from tests.shared_data import SHARED_DATA
 
 SQRT2 = math.sqrt(2.0)
-MOVINGAI = Path("/work/shared/data/movingai")
+MOVINGAI = SHARED_DATA / "movingai"
 
 
 def grid(*rows: str) -> np.ndarray:

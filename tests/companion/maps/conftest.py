@@ -6,11 +6,12 @@ from pathlib import Path
 
 import pytest
 
-DATA = Path("/work/shared/data")
+from tests.shared_data import SHARED_DATA
+
+DATA = SHARED_DATA
 
 
 @pytest.fixture(scope="session")
 def data_dir() -> Path:
-    if not DATA.is_dir():
-        pytest.skip("reference data /work/shared/data is not present")
+    assert DATA.is_dir(), f"reference data {DATA} is missing (shared/ must sit beside the checkout)"
     return DATA

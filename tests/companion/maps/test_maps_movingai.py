@@ -10,9 +10,10 @@ import pytest
 
 from companion.errors import MapFormatError
 from companion.maps import MovingAIScenario, load_movingai_map, load_scenarios
+from tests.shared_data import SHARED_DATA
 
-MAPS = sorted(Path("/work/shared/data/movingai").glob("*.map"))
-SCENS = sorted(Path("/work/shared/data/movingai").glob("*.scen"))
+MAPS = sorted((SHARED_DATA / "movingai").glob("*.map"))
+SCENS = sorted((SHARED_DATA / "movingai").glob("*.scen"))
 
 
 def _write(path: Path, text: str) -> Path:

@@ -11,8 +11,9 @@ import pytest
 from companion.errors import MapFormatError
 from companion.maps import OccupancyGrid, load_ros_map, load_ros_occupancy, save_ros_map
 from companion.maps.ros import parse_map_yaml, read_map_yaml
+from tests.shared_data import SHARED_DATA
 
-ROS_YAMLS = sorted(Path("/work/shared/data/ros_maps").glob("*/*.yaml"))
+ROS_YAMLS = sorted((SHARED_DATA / "ros_maps").glob("*/*.yaml"))
 
 
 def _imread(path: Path, flags: int) -> np.ndarray:

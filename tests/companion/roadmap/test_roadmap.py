@@ -8,6 +8,7 @@ from companion.roadmap.build import build_roadmap
 from companion.roadmap.graph import Roadmap, free_regions
 from companion.skeleton import ZhangSuenSkeletonizer
 from tests.companion.roadmap.supercover import walk_collides
+from tests.shared_data import SHARED_DATA
 
 
 class BrokenSkeleton:
@@ -178,3 +179,29 @@ def test_large_map_builds_and_queries():
             _assert_path_valid(grid, rm.query(s, g).path_rc, s, g)
             done += 1
     assert done > 0
+
+
+def test_skeletonizer_with_its_own_scale_sees_a_resampled_map():
+    from companion.maps.io import load_map
+
+    class CoarseZhangSuen(ZhangSuenSkeletonizer):
+        resolution_m = 0.125  # like the model: works at 8 cells per metre
+
+    seen = []
+
+    class Spy(CoarseZhangSuen):
+        def skeletonize(self, free):
+            seen.append(free.shape)
+            return super().skeletonize(free)
+
+    grid = load_map(SHARED_DATA / "ros_maps" / "turtlebot3_world" / "turtlebot3_world.yaml")
+    assert grid.resolution_m == pytest.approx(0.05)
+    rm = build_roadmap(grid, Spy())
+    assert seen == [(154, 154)]  # 384 cells × 0.05 m = 19.2 m → ceil(19.2 / 0.125)
+    assert grid.free[rm.vertices_rc[:, 0], rm.vertices_rc[:, 1]].all()
+    labels, _ = free_regions(grid.free)
+    cells = np.argwhere(labels == np.argmax(np.bincount(labels.ravel())[1:]) + 1)
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        s, g = (tuple(int(v) for v in cells[j]) for j in rng.integers(0, len(cells), 2))
+        _assert_path_valid(grid, rm.query(s, g).path_rc, s, g)
