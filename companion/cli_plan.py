@@ -13,6 +13,7 @@ import numpy as np
 
 from companion.errors import InputError, NoPathError
 from companion.maps.grid import OccupancyGrid
+from companion.roadmap.graph import Roadmap
 from companion.roadmap.planners import METHODS, PlannerOptions, PlanResult, make_planner
 
 __all__ = ["add_commands", "PlanConfig", "run_plan", "parse_point"]
@@ -47,6 +48,7 @@ class PlanConfig:
     options: PlannerOptions = PlannerOptions()
     json_out: bool = False
     plot: Path | None = None
+    roadmap_file: Path | None = None
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -77,6 +79,27 @@ def _load(cfg: PlanConfig) -> OccupancyGrid:
     return load_map(cfg.map_path, invert=cfg.invert, resolution_m=cfg.resolution_m)
 
 
+def _prepare(planner, grid: OccupancyGrid, cfg: PlanConfig) -> dict[str, float]:
+    """Build the planner's roadmap, or reuse the one saved in ``cfg.roadmap_file`` for this very map."""
+    from companion.roadmap.planners import RoadmapPlanner
+
+    if cfg.roadmap_file is None or not isinstance(planner, RoadmapPlanner):
+        return planner.prepare(grid)
+    if cfg.roadmap_file.exists():
+        t = time.perf_counter()
+        rm = Roadmap.load(cfg.roadmap_file)
+        if rm.method != cfg.method:
+            raise InputError(f"roadmap {cfg.roadmap_file} was built with {rm.method!r}, not {cfg.method!r}")
+        if rm.grid.shape != grid.shape or not np.array_equal(rm.grid.free, grid.free):
+            raise InputError(f"roadmap {cfg.roadmap_file} was built for another map")
+        planner.roadmap = rm
+        return {"roadmap_load": (time.perf_counter() - t) * 1e3}
+    timings = planner.prepare(grid)
+    assert planner.roadmap is not None
+    planner.roadmap.save(cfg.roadmap_file)
+    return timings
+
+
 def run_plan(cfg: PlanConfig) -> tuple[dict, PlanResult | None, int]:
     """Plan one query. Returns (the JSON report, the result or None, the exit code)."""
     t0 = time.perf_counter()
@@ -85,7 +108,7 @@ def run_plan(cfg: PlanConfig) -> tuple[dict, PlanResult | None, int]:
     start = _cell(grid, cfg.start_px, cfg.start_m, "start")
     goal = _cell(grid, cfg.goal_px, cfg.goal_m, "goal")
     planner = make_planner(cfg.method, cfg.options)
-    timings = {"load": t_load, **planner.prepare(grid)}
+    timings = {"load": t_load, **_prepare(planner, grid, cfg)}
     report: dict = {"method": cfg.method, "start_px": [start[1], start[0]], "goal_px": [goal[1], goal[0]]}
     roadmap = getattr(planner, "roadmap", None)
     report["vertices"] = roadmap.vertex_count if roadmap is not None else 0
@@ -161,6 +184,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         ),
         json_out=args.json,
         plot=None if args.plot is None else Path(args.plot),
+        roadmap_file=None if args.roadmap is None else Path(args.roadmap),
     )
     report, _, code = run_plan(cfg)
     if cfg.json_out:
@@ -204,6 +228,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--plot", help="write a PNG of map, skeleton, roadmap and path")
+    p.add_argument(
+        "--roadmap",
+        help="roadmap file (.npz): reused when it exists and was built for this map and method, else written",
+    )
     p.set_defaults(func=_cmd_plan)
 
     from companion import cli_bench

@@ -204,3 +204,31 @@ def test_bench_plan_movingai_scen(capsys, tmp_path):
     assert rows and all(r["status"] == "ok" for r in rows)
     for r in rows:
         assert float(r["length_px"]) == pytest.approx(float(r["optimal_px"]), abs=1e-4)
+
+
+def test_roadmap_file_is_written_then_reused(map_png, tmp_path, capsys):
+    rm_file = tmp_path / "room.npz"
+    argv = [
+        "plan",
+        "--map",
+        str(map_png),
+        "--start",
+        "5,5",
+        "--goal",
+        "40,15",
+        "--method",
+        "zhang-suen",
+        "--json",
+        "--roadmap",
+        str(rm_file),
+    ]
+    code, out, _ = _run(argv, capsys)
+    assert code == 0 and rm_file.exists()
+    first = json.loads(out)
+    code, out, _ = _run(argv, capsys)
+    second = json.loads(out)
+    assert code == 0 and "roadmap_load" in second["timings_ms"] and "skeleton" not in second["timings_ms"]
+    assert second["path_px"] == first["path_px"]
+    other = ["plan", "--map", str(map_png), "--start", "5,5", "--goal", "40,15", "--method", "maprm"]
+    code, _, err = _run([*other, "--roadmap", str(rm_file)], capsys)
+    assert code == 2 and "built with 'zhang-suen'" in err
