@@ -203,7 +203,30 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_maps_generate(args: argparse.Namespace) -> int:
+    from companion.maps.dungeon import DungeonParams, write_dungeon_set
+
+    if args.count < 1:
+        raise InputError(f"--count must be at least 1, got {args.count}")
+    try:
+        params = DungeonParams() if args.size == 64 else DungeonParams().scaled(args.size)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    paths = write_dungeon_set(Path(args.out), args.count, seed=args.seed, params=params, progress=True)
+    print(f"wrote {len(paths)} maps and maps.csv to {args.out}")
+    return 0
+
+
 def add_commands(sub: argparse._SubParsersAction) -> None:
+    mp = sub.add_parser("maps", help="map utilities")
+    msub = mp.add_subparsers(dest="maps_command", required=True, parser_class=type(mp))
+    g = msub.add_parser("generate", help="dungeon maps like the paper's, as PNGs plus maps.csv")
+    g.add_argument("--count", type=int, required=True)
+    g.add_argument("--seed", type=int, required=True)
+    g.add_argument("--size", type=int, default=64, help="side in cells; lengths scale from the 64-cell maps")
+    g.add_argument("--out", required=True, help="output folder")
+    g.set_defaults(func=_cmd_maps_generate)
+
     b = sub.add_parser("bench", help="batch benchmarks")
     bsub = b.add_subparsers(dest="bench_command", required=True, parser_class=type(b))
     p = bsub.add_parser("plan", help="plan a batch of queries over a folder of maps")
