@@ -1,8 +1,10 @@
 """Optional shortcut smoothing that keeps a minimum clearance (reported apart from the paper's method).
 
-Greedy: from each kept point, jump to the farthest later point whose straight segment keeps at least
-``min_clearance_px`` from every obstacle (checked exactly against the obstacles grown by that radius).
-Where the original path itself runs closer than that (a narrow door), the original points are kept.
+Greedy: from each kept point, jump to the farthest later point whose straight segment keeps the clearance:
+every cell the segment touches (the exact supercover of :mod:`companion.roadmap.collision`) lies at least
+``min_clearance_px`` from the nearest obstacle cell, centre to centre, the way the paper's "distance to
+closest obstacle" metric counts. Where no shortcut keeps it (a narrow door, a start next to a wall), the
+original path's next point is kept, so the result never runs closer than the original did.
 """
 
 from __future__ import annotations
@@ -27,8 +29,7 @@ def shortcut_smooth(free: np.ndarray, path_rc: np.ndarray, *, min_clearance_px: 
         return path
     if min_clearance_px < 0:
         raise ValueError(f"min_clearance_px must be >= 0, got {min_clearance_px}")
-    # A segment keeps the clearance if it touches no cell closer than the clearance to an obstacle.
-    blocked = clearance_px(free) < min_clearance_px + 0.5 if min_clearance_px > 0 else ~free
+    blocked = (clearance_px(free) < min_clearance_px) | ~free
     xy = path[:, ::-1]
     out = [0]
     i = 0

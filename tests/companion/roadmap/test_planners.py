@@ -6,7 +6,7 @@ from companion.maps.dungeon import generate_dungeons
 from companion.maps.grid import OccupancyGrid
 from companion.roadmap.graph import free_regions
 from companion.roadmap.planners import METHODS, PlannerOptions, make_planner
-from tests.companion.roadmap.supercover import walk_collides
+from tests.companion.roadmap.supercover import supercover, walk_collides
 
 
 def _available(method):
@@ -58,19 +58,34 @@ def test_maprm_is_deterministic_from_the_seed():
     np.testing.assert_array_equal(a.roadmap.vertices_rc, b.roadmap.vertices_rc)
 
 
-def test_smoothing_shortens_and_keeps_clearance():
-    grid = OccupancyGrid.from_obstacles(generate_dungeons(1, seed=12)[0][0])
-    planner = make_planner("zhang-suen", PlannerOptions(smooth_clearance_px=1.0))
-    planner.prepare(grid)
-    cells = np.argwhere(grid.free)
-    labels, _ = free_regions(grid.free)
-    s, g = tuple(cells[0]), tuple(cells[-1])
-    if labels[s] != labels[g]:
-        g = tuple(cells[labels[cells[:, 0], cells[:, 1]] == labels[s]][-1])
-    res = planner.plan(s, g)
-    assert res.smoothed_length_px is not None and res.smoothed_length_px <= res.length_px + 1e-9
-    for a, b in zip(res.smoothed_rc[:-1], res.smoothed_rc[1:], strict=True):
-        assert not walk_collides(grid.occupied, (a[1], a[0]), (b[1], b[0]))
+@pytest.mark.parametrize("clearance_px", [0.0, 2.0, 4.0])
+def test_smoothing_shortens_and_keeps_clearance(clearance_px):
+    from companion.roadmap.smoothing import clearance_px as edt
+
+    rng = np.random.default_rng(6)
+    shortened = 0
+    for m in generate_dungeons(4, seed=12)[0]:
+        grid = OccupancyGrid.from_obstacles(m)
+        dist = edt(grid.free)
+        planner = make_planner("zhang-suen", PlannerOptions(smooth_clearance_px=clearance_px))
+        planner.prepare(grid)
+        labels, _ = free_regions(grid.free)
+        cells = np.argwhere(labels == np.argmax(np.bincount(labels.ravel())[1:]) + 1)
+        for _ in range(5):
+            s, g = (tuple(int(v) for v in cells[i]) for i in rng.integers(0, len(cells), 2))
+            res = planner.plan(s, g)
+            sm = res.smoothed_rc
+            assert tuple(sm[0]) == s and tuple(sm[-1]) == g
+            assert res.smoothed_length_px <= res.length_px + 1e-9
+            shortened += res.smoothed_length_px < res.length_px - 1e-6
+            original = {(tuple(a), tuple(b)) for a, b in zip(res.path_rc[:-1], res.path_rc[1:], strict=True)}
+            for a, b in zip(sm[:-1], sm[1:], strict=True):
+                assert not walk_collides(grid.occupied, (a[1], a[0]), (b[1], b[0]))
+                if (tuple(a), tuple(b)) in original:
+                    continue  # kept from the original path
+                touched = supercover((a[1], a[0]), (b[1], b[0]))
+                assert min(dist[r, c] for r, c in touched) >= clearance_px
+    assert shortened > 0
 
 
 def test_bad_options():
