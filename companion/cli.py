@@ -7,6 +7,7 @@ stderr: exit 2 for bad input (``InputError``), exit 3 for no path (``NoPathError
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from collections.abc import Callable, Sequence
 
@@ -41,9 +42,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_POINT = re.compile(r"^-[0-9.]+(e[-+]?[0-9]+)?,-?[0-9.]+(e[-+]?[0-9]+)?$", re.IGNORECASE)
+
+
+def _join_negative_points(argv: Sequence[str]) -> list[str]:
+    """``--start-m -1.5,2`` → ``--start-m=-1.5,2``: argparse would take the negative point for an option."""
+    out: list[str] = []
+    for arg in argv:
+        if out and out[-1].startswith("--") and "=" not in out[-1] and _POINT.match(arg):
+            out[-1] = f"{out[-1]}={arg}"
+        else:
+            out.append(arg)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_join_negative_points(sys.argv[1:] if argv is None else list(argv)))
     try:
         return int(args.func(args))
     except NoPathError as exc:

@@ -1,9 +1,258 @@
-"""Learning subcommands (dataset, train, skeleton eval); filled in by the SkelUnet work."""
+"""Learning subcommands: ``dataset make``, ``train``, ``skeleton eval`` and ``skeleton``.
+
+Handlers return an exit code and raise the project's errors for bad input (``companion.cli`` turns them
+into one line on stderr). torch is imported only by ``train`` and ``export``.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from companion.errors import InputError
+
+__all__ = ["add_commands", "run_dataset_make", "run_train", "run_eval", "run_skeleton", "run_export"]
+
+SKELETON_METHODS = ("skelunet", "zhang-suen", "medial-axis")
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    return None
+    from companion.learning.evaluate import EvalOptions
+
+    ds = sub.add_parser("dataset", help="SkelUnet datasets")
+    ds_sub = ds.add_subparsers(dest="dataset_command", required=True)
+    mk = ds_sub.add_parser(
+        "make", help="generate dungeon maps + Zhang-Suen targets (80/20 split, 250 nav maps)"
+    )
+    mk.add_argument("--count", type=int, required=True, help="maps in the train+test pool (the paper: 12500)")
+    mk.add_argument("--seed", type=int, required=True, help="seed of the dungeon generator")
+    mk.add_argument("--out", type=Path, required=True, help="output folder")
+    mk.add_argument("--nav-count", type=int, default=250, help="unseen navigation maps (default 250)")
+    mk.add_argument("--no-progress", action="store_true", help="no progress bar")
+    mk.set_defaults(func=run_dataset_make)
+
+    tr = sub.add_parser("train", help="train SkelUnet (configs/skelunet.toml)")
+    tr.add_argument("--config", type=Path, required=True, help="TOML config, e.g. configs/skelunet.toml")
+    tr.add_argument("--grid-search", action="store_true", help="the paper's grid: losses × optimizers × lrs")
+    tr.add_argument("--arch", help="override train.arch (skelunet-paper | skelunet-s2d)")
+    tr.add_argument("--epochs", type=int, help="override train.epochs (on resume: the new total)")
+    tr.add_argument("--out-dir", help="override train.out_dir")
+    tr.add_argument("--max-wall-s", type=float, help="override train.max_wall_s (seconds, 0 = no limit)")
+    tr.add_argument("--threads", type=int, help="override train.threads (torch CPU threads)")
+    tr.add_argument("--no-resume", action="store_true", help="start fresh even if out_dir holds last.pt")
+    tr.set_defaults(func=run_train)
+
+    ex = sub.add_parser("export", help="export a training checkpoint to ONNX and check it against torch")
+    ex.add_argument("--checkpoint", type=Path, required=True, help="best.pt or last.pt from train")
+    ex.add_argument("--out", type=Path, required=True, help="output .onnx")
+    ex.add_argument(
+        "--card", type=Path, help="also evaluate and write this file's entry in a model_card.json"
+    )
+    ex.add_argument("--eval-maps", type=Path, help="held-out map folder for the card (e.g. DATASET/test)")
+    ex.add_argument("--notes", default="", help="free text for the card entry")
+    ex.set_defaults(func=run_export)
+
+    defaults = EvalOptions()
+    sk = sub.add_parser("skeleton", help="skeleton of one map (--map), or `skeleton eval` on a folder")
+    sk.add_argument("--map", type=Path, help="map file (PNG 255 = obstacle, ROS YAML, MovingAI, .npy)")
+    sk.add_argument(
+        "--method", choices=SKELETON_METHODS, default="skelunet", help="skeletonizer (default skelunet)"
+    )
+    sk.add_argument("--out", type=Path, help="output mask PNG of the map's own size (255 = skeleton)")
+    sk.add_argument("--model", type=Path, help="SkelUnet .onnx (default: the shipped model)")
+    sk.add_argument(
+        "--threshold", type=float, default=defaults.threshold, help="SkelUnet probability threshold"
+    )
+    sk.set_defaults(func=run_skeleton)
+    sk_sub = sk.add_subparsers(dest="skeleton_command", required=False)
+    ev = sk_sub.add_parser(
+        "eval", help="pixel scores, topology agreement and query success on a folder of maps"
+    )
+    ev.add_argument("--maps", type=Path, required=True, help="folder of map PNGs (255 = obstacle)")
+    ev.add_argument("--model", type=Path, help="SkelUnet .onnx (default: the shipped model)")
+    ev.add_argument(
+        "--threshold",
+        type=float,
+        default=defaults.threshold,
+        help="threshold for topology and queries (scores are printed at 0.5 and 0.99 too)",
+    )
+    ev.add_argument(
+        "--pairs-per-map",
+        type=int,
+        default=defaults.pairs_per_map,
+        help=f"random start/goal pairs per map (default {defaults.pairs_per_map}, 0 = no queries)",
+    )
+    ev.add_argument(
+        "--query-maps",
+        type=int,
+        default=defaults.query_maps,
+        help=f"at most this many maps get queries (default {defaults.query_maps}, 0 = all)",
+    )
+    ev.add_argument("--seed", type=int, default=defaults.seed, help="seed of the start/goal pairs")
+    ev.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    ev.set_defaults(func=run_eval)
+
+
+def run_dataset_make(args: argparse.Namespace) -> int:
+    from companion.learning.dataset import make_dataset
+
+    if args.count < 2:
+        raise InputError(f"--count must be >= 2, got {args.count}")
+    path = make_dataset(
+        args.out, count=args.count, seed=args.seed, nav_count=args.nav_count, progress=not args.no_progress
+    )
+    meta = json.loads((path.parent / "dataset.json").read_text())
+    print(f"wrote {path} (train {meta['train']}, test {meta['test']}, val {meta['val']}, nav {meta['nav']})")
+    return 0
+
+
+def run_train(args: argparse.Namespace) -> int:
+    from companion.learning.config import load_config
+    from companion.learning.dataset import load_dataset
+
+    cfg = load_config(args.config)
+    changes: dict[str, object] = {}
+    if args.arch is not None:
+        changes["arch"] = args.arch
+    if args.epochs is not None:
+        changes["epochs"] = args.epochs
+    if args.out_dir is not None:
+        changes["out_dir"] = args.out_dir
+    if args.max_wall_s is not None:
+        changes["max_wall_s"] = args.max_wall_s
+    if args.threads is not None:
+        changes["threads"] = args.threads
+    if changes:
+        cfg = cfg.with_train(**changes)
+    data = load_dataset(Path(cfg.dataset.dir_path))
+    if args.grid_search:
+        from companion.learning.grid import grid_search
+
+        rows = grid_search(cfg, data)
+        best = max(rows, key=lambda r: r["best_val_f1_05"])
+        print(
+            f"grid search: best {best['loss']}/{best['optimizer']}/lr {best['lr']:g}: "
+            f"val F1@0.5 {best['best_val_f1_05']:.4f}; table in {cfg.grid_search.out_dir}/grid.csv"
+        )
+        return 0
+    from companion.learning.train import train
+
+    result = train(cfg.train, data, dataset_meta=data.meta, resume=not args.no_resume)
+    print(
+        f"best val F1@0.5 {result['best_val_f1_05']:.4f} at epoch {result['best_epoch']}; "
+        f"{result['epochs_run']} epochs, {result['wall_s']:.0f} s; outputs in {result['out_dir']}"
+    )
+    return 0
+
+
+def run_export(args: argparse.Namespace) -> int:
+    from companion.learning.export import export_onnx, load_trained, verify_export
+    from companion.maps.dungeon import generate_dungeons
+
+    if args.card is not None and args.eval_maps is None:
+        raise InputError("--card needs --eval-maps (the held-out maps to measure)")
+    model, arch, ck = load_trained(args.checkpoint)
+    meta = {"epoch": ck.get("epoch"), "val_f1_05": ck.get("val_f1_05")}
+    path = export_onnx(model, arch, args.out, extra_meta=meta)
+    maps, _ = generate_dungeons(32, seed=12345)
+    err = verify_export(model, arch, path, maps)
+    print(f"wrote {path} ({path.stat().st_size} bytes); max |onnxruntime - torch| = {err:.2e}")
+    if args.card is not None:
+        _write_card_entry(args, path, ck)
+    return 0
+
+
+def _write_card_entry(args: argparse.Namespace, onnx_path: Path, ck: dict) -> None:
+    from companion.learning.card import model_card_entry, write_model_card
+    from companion.learning.evaluate import EvalOptions, evaluate_maps, format_report, load_map_folder
+    from companion.skeleton.inference import OnnxSkelUnet
+    from companion.skeleton.skelunet import DEFAULT_MODEL_PATH
+
+    run_path = Path(args.checkpoint).parent / "run.json"
+    run = json.loads(run_path.read_text()) if run_path.is_file() else {}
+    _, frees = load_map_folder(args.eval_maps)
+    result = evaluate_maps(frees, OnnxSkelUnet(onnx_path), EvalOptions())
+    print(format_report(result, model=str(onnx_path), maps=str(args.eval_maps)))
+    entry = model_card_entry(
+        onnx_file=onnx_path.name,
+        checkpoint=ck,
+        run=run,
+        eval_result=result,
+        dataset_meta=run.get("dataset", {}),
+        notes=args.notes,
+    )
+    card = json.loads(args.card.read_text()) if args.card.is_file() else {"models": []}
+    entries = [e for e in card.get("models", []) if e.get("file") != onnx_path.name] + [entry]
+    entries.sort(key=lambda e: e.get("file") != DEFAULT_MODEL_PATH.name)
+    write_model_card(args.card, entries)
+    print(f"updated {args.card}")
+
+
+def _model_path(path: Path | None) -> Path:
+    from companion.skeleton.skelunet import DEFAULT_MODEL_PATH
+
+    return DEFAULT_MODEL_PATH if path is None else Path(path)
+
+
+def run_eval(args: argparse.Namespace) -> int:
+    from companion.learning.evaluate import EvalOptions, evaluate_maps, format_report, load_map_folder
+    from companion.skeleton.inference import OnnxSkelUnet
+
+    opts = EvalOptions(
+        threshold=args.threshold,
+        pairs_per_map=args.pairs_per_map,
+        query_maps=args.query_maps,
+        seed=args.seed,
+        thresholds=tuple(sorted({0.5, 0.99, float(args.threshold)})),
+    )
+    runner = OnnxSkelUnet(_model_path(args.model))
+    _, frees = load_map_folder(args.maps)
+    result = evaluate_maps(frees, runner, opts)
+    result["model"] = str(runner.path)
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        print(format_report(result, model=str(runner.path), maps=str(args.maps)))
+    return 0
+
+
+def run_skeleton(args: argparse.Namespace) -> int:
+    if args.map is None or args.out is None:
+        raise InputError("skeleton needs --map FILE and --out mask.png (or the `eval` subcommand)")
+    import cv2
+    from skimage.morphology import skeletonize
+
+    from companion.maps.grid import PAPER_RESOLUTION_M
+    from companion.maps.io import load_map
+    from companion.maps.resample import resample
+    from companion.skeleton.base import Skeletonizer, get_skeletonizer
+
+    grid = load_map(args.map)
+    if not grid.free.any():
+        raise InputError(f"map {args.map} has no free space")
+    if args.method == "skelunet":
+        from companion.skeleton.skelunet import SkelUnetSkeletonizer
+
+        skel: Skeletonizer = SkelUnetSkeletonizer(_model_path(args.model), threshold=args.threshold)
+    else:
+        skel = get_skeletonizer(args.method)
+    work = grid if abs(grid.resolution_m - PAPER_RESOLUTION_M) < 1e-12 else resample(grid, PAPER_RESOLUTION_M)
+    mask = np.asarray(skel.skeletonize(work.free), dtype=np.bool_)
+    if work is not grid:
+        h, w = grid.shape
+        up = cv2.resize(mask.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST).astype(bool)
+        # Nearest-neighbour upsampling thickens the lines: thin them back to one cell inside free space.
+        mask = np.asarray(skeletonize(up & grid.free), dtype=bool) & grid.free
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(args.out), mask.astype(np.uint8) * 255):
+        raise InputError(f"cannot write {args.out}")
+    print(
+        f"wrote {args.out}: {int(mask.sum())} skeleton cells on a "
+        f"{grid.shape[1]}x{grid.shape[0]} map ({args.method})",
+        file=sys.stdout,
+    )
+    return 0

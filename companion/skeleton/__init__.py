@@ -2,6 +2,7 @@
 
 from companion.skeleton.base import Skeletonizer, get_skeletonizer, skeletonizer_names
 from companion.skeleton.classic import MedialAxisSkeletonizer, ZhangSuenSkeletonizer
+from companion.skeleton.skelunet import SkelUnetSkeletonizer  # noqa: F401  (registers "skelunet")
 
 __all__ = [
     "Skeletonizer",

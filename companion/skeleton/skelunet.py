@@ -9,8 +9,8 @@ Because every convolution is unpadded, the network eats its own border: the map 
 Two registered architectures:
 
 - ``skelunet-paper``: the paper's, widths (2, 4, 6), decoder widths (3→4, 2→2), 1,462 parameters.
-- ``skelunet-wide``: the same topology with wider layers and two extra bottleneck convolutions for a
-  larger receptive field (the skeleton of a 30-cell room depends on all of it); see ``ARCHITECTURES``.
+- ``skelunet-wide``: this project's variant (:class:`SamePadUnetArch`): a four-level U-Net of
+  zero-padded convolutions on the free mask, wider and deeper (receptive field > 100 cells).
 
 The runtime skeletonizer ``"skelunet"`` (:class:`SkelUnetSkeletonizer`) runs the shipped ONNX graph with
 onnxruntime (``companion.skeleton.inference``); torch is imported only by :func:`build_model`, for training.
@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from companion.errors import InputError
+from companion.maps.grid import PAPER_RESOLUTION_M
 from companion.skeleton.base import check_free_mask, register_skeletonizer
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -109,7 +110,9 @@ class SkelUnetArch:
             n = size_px + extra + 2 * border
             if self.output_size(n) == size_px + extra:
                 return border, border + extra
-        raise AssertionError(f"no padding found for {size_px}")  # pragma: no cover - arithmetic guarantees one
+        raise AssertionError(
+            f"no padding found for {size_px}"
+        )  # pragma: no cover - arithmetic guarantees one
 
     @property
     def border_px(self) -> int:
@@ -149,71 +152,85 @@ class SkelUnetArch:
         total = (s["e1"] + 2) ** 2 * 9 * e1 + s["e1"] ** 2 * 9 * e1 * e1
         total += (s["e2"] + 2) ** 2 * 9 * e1 * e2 + s["e2"] ** 2 * 9 * e2 * e2
         b = s["e3"] + 2 * self.bottleneck_convs
-        total += (b + 2) ** 2 * 9 * e2 * e3 + sum((b - 2 * i) ** 2 * 9 * e3 * e3 for i in range(1 + self.bottleneck_convs))
-        total += s["u2"] ** 2 * e3 * u2c + (s["d2"] + 2) ** 2 * 9 * (u2c + e2) * d2 + s["d2"] ** 2 * 9 * d2 * d2
-        total += s["u1"] ** 2 * d2 * u1c + (s["out"] + 2) ** 2 * 9 * (u1c + e1) * d1 + s["out"] ** 2 * 9 * d1 * d1
+        total += (b + 2) ** 2 * 9 * e2 * e3 + sum(
+            (b - 2 * i) ** 2 * 9 * e3 * e3 for i in range(1 + self.bottleneck_convs)
+        )
+        total += (
+            s["u2"] ** 2 * e3 * u2c + (s["d2"] + 2) ** 2 * 9 * (u2c + e2) * d2 + s["d2"] ** 2 * 9 * d2 * d2
+        )
+        total += (
+            s["u1"] ** 2 * d2 * u1c + (s["out"] + 2) ** 2 * 9 * (u1c + e1) * d1 + s["out"] ** 2 * 9 * d1 * d1
+        )
         total += s["out"] ** 2 * d1
         return int(total)
 
 
 @dataclass(frozen=True)
-class S2DUnetArch:
-    """SkelUnet-S2D, this project's larger variant, designed for onnxruntime's CPU kernels.
+class SamePadUnetArch:
+    """This project's larger variant: a U-Net of zero-padded 3×3 convolutions on the free mask.
 
-    The map (free = 1 inside the graph) is folded by ``space_to_depth`` into ``factor``² channels, a
-    three-level U-Net of zero-padded 3×3 convolutions (widths ``enc``; ``bottleneck_convs`` extra convs
-    at the deepest level) runs at 1/factor, 1/(2·factor) and 1/(4·factor) of the map's resolution, the
-    decoder also sees the folded input again, and a 1×1 head with ``depth_to_space`` unfolds factor²
-    outputs per position back to one per cell. Zero padding of the free mask *is* obstacle padding, so
-    no border is eaten; a side only has to be a multiple of 4·factor (obstacle added bottom/right).
-    The GEMMs get tens of channels instead of two, which is what makes it faster than the paper's net
-    in onnxruntime while holding ~60× the parameters.
+    Inside the graph the input becomes the free mask (1 = free), so the zero padding of every
+    convolution *is* obstacle padding (what scikit-image's Zhang-Suen assumes outside the image): no
+    border is eaten and no 20-cell pad is needed, which makes it ~2.6× cheaper per layer than the paper's
+    layout on a 64² map. ``widths``: channels per level (two convs each, 2×2 max-pool between levels,
+    2×2 stride-2 transposed convs and concatenated skips on the way up; ``bottleneck_convs`` extra
+    convs at the deepest level). ``factor`` > 1 folds the map with ``space_to_depth`` first (cheaper,
+    but the convolutions then lose pixel-level translation equivariance and learn far slower).
+    A side only has to be a multiple of factor·2^(levels−1) (obstacle added bottom/right).
     """
 
     name: str
-    enc: tuple[int, int, int]
-    factor: int = 4
-    bottleneck_convs: int = 2
+    widths: tuple[int, ...]
+    factor: int = 1
+    bottleneck_convs: int = 0
+    head_hidden: int = 0  # hidden 1×1 layer of the head (0: a linear 1×1 head)
 
     def __post_init__(self) -> None:
-        if any(int(v) < 1 for v in self.enc):
-            raise ValueError(f"enc widths must be >= 1, got {self.enc}")
-        if self.factor < 1:
-            raise ValueError(f"factor must be >= 1, got {self.factor}")
-        if self.bottleneck_convs < 0:
-            raise ValueError(f"bottleneck_convs must be >= 0, got {self.bottleneck_convs}")
+        if len(self.widths) < 2 or any(int(v) < 1 for v in self.widths):
+            raise ValueError(f"widths needs >= 2 levels of >= 1 channel, got {self.widths}")
+        if self.factor < 1 or self.bottleneck_convs < 0 or self.head_hidden < 0:
+            raise ValueError(
+                f"need factor >= 1, bottleneck_convs >= 0, head_hidden >= 0, got "
+                f"{self.factor}, {self.bottleneck_convs}, {self.head_hidden}"
+            )
 
     @property
     def multiple_px(self) -> int:
-        return 4 * self.factor
+        return self.factor * 2 ** (len(self.widths) - 1)
 
     def padding_for(self, size_px: int) -> tuple[int, int]:
-        """(before, after) obstacle padding: none before, up to the next multiple of 4·factor after."""
+        """(before, after) obstacle padding: none before, up to the next multiple of ``multiple_px`` after."""
         if size_px < 1:
             raise InputError(f"map side must be >= 1 cell, got {size_px}")
         return 0, (-size_px) % self.multiple_px
 
     @property
     def n_parameters(self) -> int:
-        c1, c2, c3 = self.enc
+        w = self.widths
         f2 = self.factor * self.factor
+        skip0 = f2 if self.factor > 1 else 0
 
         def conv(cin: int, cout: int, k: int = 3) -> int:
             return cin * cout * k * k + cout
 
-        n = conv(f2, c1) + conv(c1, c1) + conv(c1, c2) + conv(c2, c2) + conv(c2, c3) + conv(c3, c3)
-        n += self.bottleneck_convs * conv(c3, c3)
-        n += conv(c3, c2, 2) + conv(2 * c2, c2) + conv(c2, c2)
-        n += conv(c2, c1, 2) + conv(2 * c1 + f2, c1) + conv(c1, c1)
-        n += conv(c1, f2, 1)
+        n = conv(f2, w[0]) + conv(w[0], w[0])
+        for i in range(1, len(w)):
+            n += conv(w[i - 1], w[i]) + conv(w[i], w[i])
+        n += self.bottleneck_convs * conv(w[-1], w[-1])
+        for i in range(len(w) - 1):
+            n += conv(w[i + 1], w[i], 2) + conv(2 * w[i] + (skip0 if i == 0 else 0), w[i]) + conv(w[i], w[i])
+        if self.head_hidden:
+            n += conv(w[0], self.head_hidden, 1) + conv(self.head_hidden, f2, 1)
+        else:
+            n += conv(w[0], f2, 1)
         return n
 
 
-Arch = SkelUnetArch | S2DUnetArch
+Arch = SkelUnetArch | SamePadUnetArch
 
 ARCHITECTURES: dict[str, Arch] = {
     "skelunet-paper": SkelUnetArch(name="skelunet-paper", enc=(2, 4, 6), up=(3, 2), dec=(4, 2)),
-    "skelunet-s2d": S2DUnetArch(name="skelunet-s2d", enc=(24, 32, 48), factor=4, bottleneck_convs=2),
+    "skelunet-wide": SamePadUnetArch(name="skelunet-wide", widths=(8, 16, 24, 32)),
 }
 
 
@@ -250,8 +267,8 @@ def build_model(arch: Arch) -> torch.nn.Module:
     ``arch.padding_for``; output logits (N, 1, H', W') with H' = H + after - before … i.e. the map's cells
     (plus the ``after`` pad, which the caller crops). The sigmoid is applied outside (loss / export).
     """
-    if isinstance(arch, S2DUnetArch):
-        model = _build_s2d(arch)
+    if isinstance(arch, SamePadUnetArch):
+        model = _build_same(arch)
     else:
         model = _build_valid(arch)
     he_init(model)
@@ -267,38 +284,59 @@ def _conv_block(cin: int, cout: int, n: int, padding: int) -> torch.nn.Sequentia
     return nn.Sequential(*layers)
 
 
-def _build_s2d(arch: S2DUnetArch) -> torch.nn.Module:
+def _build_same(arch: SamePadUnetArch) -> torch.nn.Module:
     import torch
     from torch import nn
     from torch.nn import functional as F
 
-    c1, c2, c3 = arch.enc
+    w = arch.widths
     f = arch.factor
     f2 = f * f
+    skip0 = f2 if f > 1 else 0
 
-    class SkelUnetS2D(nn.Module):
+    class SkelUnetSame(nn.Module):
         def __init__(self) -> None:
             super().__init__()
-            self.enc1 = _conv_block(f2, c1, 2, 1)
-            self.enc2 = _conv_block(c1, c2, 2, 1)
-            self.enc3 = _conv_block(c2, c3, 2 + arch.bottleneck_convs, 1)
+            self.enc = nn.ModuleList(
+                _conv_block(
+                    f2 if i == 0 else w[i - 1], w[i], 2 + (arch.bottleneck_convs if i == len(w) - 1 else 0), 1
+                )
+                for i in range(len(w))
+            )
             self.pool = nn.MaxPool2d(2)
-            self.up2 = nn.ConvTranspose2d(c3, c2, 2, stride=2)
-            self.dec2 = _conv_block(2 * c2, c2, 2, 1)
-            self.up1 = nn.ConvTranspose2d(c2, c1, 2, stride=2)
-            self.dec1 = _conv_block(2 * c1 + f2, c1, 2, 1)
-            self.head = nn.Conv2d(c1, f2, 1)
+            self.up = nn.ModuleList(
+                nn.ConvTranspose2d(w[i + 1], w[i], 2, stride=2) for i in range(len(w) - 1)
+            )
+            self.dec = nn.ModuleList(
+                _conv_block(2 * w[i] + (skip0 if i == 0 else 0), w[i], 2, 1) for i in range(len(w) - 1)
+            )
+            if arch.head_hidden:
+                self.head: nn.Module = nn.Sequential(
+                    nn.Conv2d(w[0], arch.head_hidden, 1),
+                    nn.ReLU(inplace=True),
+                    nn.Conv2d(arch.head_hidden, f2, 1),
+                )
+            else:
+                self.head = nn.Conv2d(w[0], f2, 1)
 
         def forward(self, x: torch.Tensor) -> torch.Tensor:
-            x0 = F.pixel_unshuffle(1.0 - x, f)
-            x1 = self.enc1(x0)
-            x2 = self.enc2(self.pool(x1))
-            x3 = self.enc3(self.pool(x2))
-            y = self.dec2(torch.cat([self.up2(x3), x2], dim=1))
-            y = self.dec1(torch.cat([self.up1(y), x1, x0], dim=1))
-            return F.pixel_shuffle(self.head(y), f)
+            x0 = 1.0 - x  # free mask: zero padding = obstacle
+            if f > 1:
+                x0 = F.pixel_unshuffle(x0, f)
+            skips = []
+            y = x0
+            for i, enc in enumerate(self.enc):
+                y = enc(y if i == 0 else self.pool(y))
+                skips.append(y)
+            for i in reversed(range(len(self.up))):
+                parts = [self.up[i](y), skips[i]]
+                if i == 0 and f > 1:
+                    parts.append(x0)
+                y = self.dec[i](torch.cat(parts, dim=1))
+            y = self.head(y)
+            return F.pixel_shuffle(y, f) if f > 1 else y
 
-    return SkelUnetS2D()
+    return SkelUnetSame()
 
 
 def _build_valid(arch: SkelUnetArch) -> torch.nn.Module:
@@ -362,25 +400,36 @@ class SkelUnetSkeletonizer:
     """The ``"skelunet"`` skeletonizer: the shipped ONNX model run by onnxruntime.
 
     ``skeletonize(free)``: bool (H, W), True = free, at 0.125 m/cell → bool (H, W) skeleton ⊂ free.
+    ``resolution_m`` is the model's working scale: the roadmap builder resamples other maps to it.
     """
 
     name = "skelunet"
+    resolution_m = PAPER_RESOLUTION_M
 
-    def __init__(self, model_path: Path | None = None, *, threshold: float = 0.5) -> None:
-        from companion.skeleton.inference import OnnxSkelUnet
+    def __init__(self, model_path: Path | None = None, *, threshold: float = 0.5, join: bool = True) -> None:
+        from companion.skeleton.inference import load_runner
 
         if not 0.0 < threshold < 1.0:
             raise InputError(f"threshold must lie in (0, 1), got {threshold}")
         self.threshold = float(threshold)
-        self.runner = OnnxSkelUnet(DEFAULT_MODEL_PATH if model_path is None else Path(model_path))
+        self.join = bool(join)
+        self.runner = load_runner(DEFAULT_MODEL_PATH if model_path is None else Path(model_path))
 
     def probability(self, free: np.ndarray) -> np.ndarray:
         """Skeleton probability, float32 (H, W) in [0, 1]."""
         return self.runner.probability(check_free_mask(free))
 
     def skeletonize(self, free: np.ndarray) -> np.ndarray:
+        """Cells with probability >= ``threshold``; with ``join``, one piece per free region
+        (``inference.join_fragments``), as the Zhang-Suen target has."""
         free = check_free_mask(free)
-        return (self.runner.probability(free) >= self.threshold) & free
+        prob = self.runner.probability(free)
+        skel = (prob >= self.threshold) & free
+        if not self.join:
+            return skel
+        from companion.skeleton.inference import join_fragments
+
+        return join_fragments(skel, prob, free)
 
 
 register_skeletonizer("skelunet", SkelUnetSkeletonizer)

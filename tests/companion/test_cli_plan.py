@@ -232,3 +232,26 @@ def test_roadmap_file_is_written_then_reused(map_png, tmp_path, capsys):
     other = ["plan", "--map", str(map_png), "--start", "5,5", "--goal", "40,15", "--method", "maprm"]
     code, _, err = _run([*other, "--roadmap", str(rm_file)], capsys)
     assert code == 2 and "built with 'zhang-suen'" in err
+
+
+def test_negative_world_points_parse(capsys):
+    yaml = SHARED_DATA / "ros_maps" / "turtlebot3_world" / "turtlebot3_world.yaml"
+    code, out, err = _run(
+        [
+            "plan",
+            "--map",
+            str(yaml),
+            "--start-m",
+            "-1.5,0",
+            "--goal-m",
+            "1.5,0.5",
+            "--method",
+            "zhang-suen",
+            "--json",
+        ],
+        capsys,
+    )
+    assert code == 0, err
+    rep = json.loads(out)
+    assert rep["path_m"][0] == pytest.approx([-1.5, 0.0], abs=0.05)
+    assert rep["path_m"][-1] == pytest.approx([1.5, 0.5], abs=0.05)

@@ -154,7 +154,9 @@ def test_fuzz_during_a_mission(start_sim, gcs_factory) -> None:
     assert hb.custom_mode == 3 and hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED  # still flying its mission
     fuzz.close()
     log = sim.stop()
-    stats = log.splitlines()[-1]
+    lines = [line for line in log.splitlines() if "handler errors " in line]
+    assert lines, f"no statistics line in the simulator's stderr:\n{log}"
+    stats = lines[-1]  # other threads may log after it
     assert "handler errors 0" in stats, stats
     bad = int(stats.split("bad ")[1].split(",")[0])
     assert bad > 3000, stats  # garbage, truncated and mutated packets were seen and counted

@@ -48,7 +48,9 @@ def test_signed_link(start_sim, gcs_factory, tmp_path: Path) -> None:
     assert st is not None  # errors_count1: unsigned rejected, errors_count2: bad signatures
     assert st.errors_comm >= st.errors_count1 + st.errors_count2
     log = sim.stop()
-    stats = log.splitlines()[-1]
+    lines = [line for line in log.splitlines() if "bad signatures " in line]
+    assert lines, f"no statistics line in the simulator's stderr:\n{log}"
+    stats = lines[-1]  # other threads may log after it
     assert int(stats.split("unsigned rejected ")[1].split(",")[0]) >= 2  # heartbeats + the command
     assert int(stats.split("bad signatures ")[1].split(",")[0]) >= 2
 
@@ -106,5 +108,7 @@ def test_a_replayed_signed_packet_is_dropped(start_sim, tmp_path: Path) -> None:
             first = acks_after_sending()
         assert first == 1
         assert acks_after_sending() == 0  # the same bytes again: an old timestamp, refused
-    stats = sim.stop().splitlines()[-1]
-    assert int(stats.split("bad signatures ")[1].split(",")[0]) >= 1
+    log = sim.stop()
+    stats = [line for line in log.splitlines() if "bad signatures " in line]
+    assert stats, f"no statistics line in the simulator's stderr:\n{log}"
+    assert int(stats[-1].split("bad signatures ")[1].split(",")[0]) >= 1

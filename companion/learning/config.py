@@ -1,0 +1,156 @@
+"""Training configuration: frozen dataclasses loaded once from ``configs/skelunet.toml``."""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+from typing import Any
+
+from companion.errors import InputError
+
+__all__ = [
+    "DatasetConfig",
+    "TrainConfig",
+    "GridSearchConfig",
+    "SkelUnetConfig",
+    "load_config",
+    "LOSSES",
+    "OPTIMIZERS",
+]
+
+LOSSES = ("mse", "bce", "ws")
+OPTIMIZERS = ("adam", "sgd")
+DEVICES = ("auto", "cpu", "cuda")
+
+
+def _check_keys(section: str, table: dict[str, Any], cls: type) -> None:
+    names = {f.name for f in fields(cls)}
+    unknown = sorted(set(table) - names)
+    missing = sorted(names - set(table))
+    if unknown:
+        raise InputError(f"[{section}]: unknown keys {unknown}")
+    if missing:
+        raise InputError(f"[{section}]: missing keys {missing}")
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    """Where the dataset lives and how it was made (``dataset make``)."""
+
+    dir_path: str
+    seed: int
+    count: int
+
+    def __post_init__(self) -> None:
+        if self.count < 2:
+            raise InputError(f"dataset.count must be >= 2, got {self.count}")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run. ``loss``: mse | bce | ws (the paper's three); ``pos_weight`` scales the BCE term of
+    skeleton cells (1.0 = plain BCE); ``ws_c1`` the WS constant. The learning rate follows a cosine from
+    ``lr`` to ``lr_final`` over ``epochs`` (``lr_final == lr``: constant, as in the paper)."""
+
+    arch: str
+    seed: int
+    loss: str
+    pos_weight: float
+    ws_c1: float
+    optimizer: str
+    lr: float
+    lr_final: float
+    momentum: float
+    epochs: int
+    batch_size: int
+    threads: int
+    device: str
+    out_dir: str
+    eval_every_epochs: int
+    max_wall_s: float
+
+    def __post_init__(self) -> None:
+        if self.loss not in LOSSES:
+            raise InputError(f"train.loss must be one of {LOSSES}, got {self.loss!r}")
+        if self.optimizer not in OPTIMIZERS:
+            raise InputError(f"train.optimizer must be one of {OPTIMIZERS}, got {self.optimizer!r}")
+        if self.device not in DEVICES:
+            raise InputError(f"train.device must be one of {DEVICES}, got {self.device!r}")
+        if not 0.0 < self.ws_c1 < 1.0:
+            raise InputError(f"train.ws_c1 must lie in (0, 1), got {self.ws_c1}")
+        if self.pos_weight <= 0.0:
+            raise InputError(f"train.pos_weight must be > 0, got {self.pos_weight}")
+        if not 0.0 < self.lr_final <= self.lr:
+            raise InputError(f"need 0 < train.lr_final <= train.lr, got {self.lr_final}, {self.lr}")
+        if not 0.0 <= self.momentum < 1.0:
+            raise InputError(f"train.momentum must lie in [0, 1), got {self.momentum}")
+        for name in ("epochs", "batch_size", "threads", "eval_every_epochs"):
+            if int(getattr(self, name)) < 1:
+                raise InputError(f"train.{name} must be >= 1, got {getattr(self, name)}")
+        if self.max_wall_s < 0:
+            raise InputError(f"train.max_wall_s must be >= 0 (0 = no limit), got {self.max_wall_s}")
+        from companion.skeleton.skelunet import get_arch
+
+        get_arch(self.arch)
+
+
+@dataclass(frozen=True)
+class GridSearchConfig:
+    """The paper's grid: every loss × optimizer × learning rate, ``epochs`` each, constant lr."""
+
+    losses: tuple[str, ...]
+    optimizers: tuple[str, ...]
+    lrs: tuple[float, ...]
+    epochs: int
+    out_dir: str
+
+    def __post_init__(self) -> None:
+        bad = [x for x in self.losses if x not in LOSSES] + [
+            x for x in self.optimizers if x not in OPTIMIZERS
+        ]
+        if bad:
+            raise InputError(f"grid_search: unknown losses/optimizers {bad}")
+        if not self.lrs or any(lr <= 0 for lr in self.lrs):
+            raise InputError(f"grid_search.lrs must be positive, got {self.lrs}")
+        if self.epochs < 1:
+            raise InputError(f"grid_search.epochs must be >= 1, got {self.epochs}")
+
+
+@dataclass(frozen=True)
+class SkelUnetConfig:
+    dataset: DatasetConfig
+    train: TrainConfig
+    grid_search: GridSearchConfig
+
+    def with_train(self, **changes: Any) -> SkelUnetConfig:
+        return replace(self, train=replace(self.train, **changes))
+
+
+def load_config(path: Path) -> SkelUnetConfig:
+    """Parse and validate a SkelUnet TOML (see ``configs/skelunet.toml``)."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError as exc:
+        raise InputError(f"config not found: {path}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"bad TOML in {path}: {exc}") from exc
+    sections = {"dataset": DatasetConfig, "train": TrainConfig, "grid_search": GridSearchConfig}
+    unknown = sorted(set(raw) - set(sections))
+    if unknown:
+        raise InputError(f"{path}: unknown sections {unknown}")
+    built: dict[str, Any] = {}
+    for name, cls in sections.items():
+        if name not in raw:
+            raise InputError(f"{path}: missing section [{name}]")
+        table = dict(raw[name])
+        _check_keys(name, table, cls)
+        for key, value in table.items():
+            if isinstance(value, list):
+                table[key] = tuple(value)
+        try:
+            built[name] = cls(**table)
+        except TypeError as exc:
+            raise InputError(f"[{name}]: {exc}") from exc
+    return SkelUnetConfig(**built)

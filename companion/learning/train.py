@@ -1,0 +1,342 @@
+"""SkelUnet training: the paper's losses and optimizers, checkpoints with resume, a CSV + PNG curve.
+
+Everything random is seeded once, in :func:`seed_everything`, from ``TrainConfig.seed``: the He
+initialisation, the batch order (a ``torch.Generator`` whose state is checkpointed) and nothing else.
+The data are kept in memory as uint8 tensors, padded once as the architecture needs; the validation
+maps' F1 at 0.5 is measured every ``eval_every_epochs`` and the best weights are kept (``best.pt``).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from companion.errors import InputError, ModelError
+from companion.learning.config import TrainConfig
+from companion.learning.metrics import pixel_scores
+
+if TYPE_CHECKING:  # pragma: no cover
+    import torch
+
+__all__ = ["seed_everything", "pick_device", "pad_maps", "make_loss", "predict_prob", "train", "TrainResult"]
+
+CURVE_FIELDS = [
+    "epoch",
+    "lr",
+    "train_loss",
+    "val_f1_05",
+    "val_f1_099",
+    "val_precision_05",
+    "val_recall_05",
+    "wall_s",
+]
+
+
+def seed_everything(seed: int) -> torch.Generator:
+    """The one place torch is seeded; returns the generator that orders the batches."""
+    import torch
+
+    torch.manual_seed(seed)
+    gen = torch.Generator()
+    gen.manual_seed(seed)
+    return gen
+
+
+def pick_device(name: str) -> torch.device:
+    import torch
+
+    if name == "cuda" and not torch.cuda.is_available():
+        raise InputError("train.device is 'cuda' but no CUDA device is available")
+    if name == "auto":
+        name = "cuda" if torch.cuda.is_available() else "cpu"
+    return torch.device(name)
+
+
+def pad_maps(maps: np.ndarray, arch: Any) -> np.ndarray:
+    """Obstacle-pad uint8 maps (N, H, W), 1 = obstacle, as ``arch`` needs (see ``padding_for``)."""
+    maps = np.asarray(maps, dtype=np.uint8)
+    bh, ah = arch.padding_for(maps.shape[1])
+    bw, aw = arch.padding_for(maps.shape[2])
+    return np.pad(maps, ((0, 0), (bh, ah), (bw, aw)), constant_values=1)
+
+
+def make_loss(cfg: TrainConfig, device: torch.device) -> Any:
+    """loss(logits, target) for the configured loss; all three are means over cells.
+
+    - ``mse``: mean (t − y)², y = sigmoid(logits);
+    - ``bce``: binary cross-entropy on the logits, skeleton cells weighted by ``pos_weight``;
+    - ``ws``: the paper's mean((1−t)(t−y)²/c1 + t(t−y)²/(1−c1)).
+    """
+    import torch
+    from torch.nn import functional as F
+
+    if cfg.loss == "bce":
+        pos_weight = torch.tensor([cfg.pos_weight], device=device)
+
+        def bce(logits: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+            return F.binary_cross_entropy_with_logits(logits, t, pos_weight=pos_weight)
+
+        return bce
+    if cfg.loss == "mse":
+
+        def mse(logits: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+            return (torch.sigmoid(logits) - t).square().mean()
+
+        return mse
+    c1 = cfg.ws_c1
+
+    def ws(logits: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        d2 = (t - torch.sigmoid(logits)).square()
+        return ((1 - t) * d2 / c1 + t * d2 / (1 - c1)).mean()
+
+    return ws
+
+
+def _crop(logits: torch.Tensor, h: int, w: int) -> torch.Tensor:
+    return logits[..., :h, :w]
+
+
+def predict_prob(
+    model: Any, maps: np.ndarray, arch: Any, *, batch_size: int = 256, device: Any = None
+) -> np.ndarray:
+    """Skeleton probabilities float32 (N, H, W) of uint8 maps (N, H, W), 1 = obstacle, with torch."""
+    import torch
+
+    dev = torch.device("cpu") if device is None else device
+    h, w = maps.shape[1:]
+    padded = torch.from_numpy(pad_maps(maps, arch))
+    out = np.empty(maps.shape, dtype=np.float32)
+    was_training = model.training
+    model.eval()
+    with torch.inference_mode():
+        for i in range(0, len(maps), batch_size):
+            x = padded[i : i + batch_size, None].to(dev, torch.float32)
+            out[i : i + batch_size] = torch.sigmoid(_crop(model(x), h, w))[:, 0].cpu().numpy()
+    model.train(was_training)
+    return out
+
+
+class TrainResult(dict):
+    """Summary of a run: best epoch, best validation F1, epochs run, wall time, paths."""
+
+
+def _lr_at(cfg: TrainConfig, epoch: int) -> float:
+    """Cosine from lr (epoch 0) to lr_final (last epoch)."""
+    if cfg.epochs <= 1 or cfg.lr_final == cfg.lr:
+        return cfg.lr
+    frac = min(1.0, epoch / (cfg.epochs - 1))
+    return cfg.lr_final + 0.5 * (cfg.lr - cfg.lr_final) * (1 + math.cos(math.pi * frac))
+
+
+def _make_optimizer(cfg: TrainConfig, params: Any) -> Any:
+    import torch
+
+    if cfg.optimizer == "adam":
+        return torch.optim.Adam(params, lr=cfg.lr)
+    return torch.optim.SGD(params, lr=cfg.lr, momentum=cfg.momentum)
+
+
+def load_checkpoint(path: Path) -> dict:
+    import torch
+
+    try:
+        return torch.load(path, map_location="cpu", weights_only=False)
+    except (OSError, RuntimeError, EOFError, ValueError) as exc:
+        raise ModelError(f"cannot read checkpoint {path}: {exc}") from exc
+
+
+def train(
+    cfg: TrainConfig,
+    data: Any,
+    *,
+    dataset_meta: dict | None = None,
+    resume: bool = True,
+    progress: bool = True,
+) -> TrainResult:
+    """Train on ``data`` (a ``DatasetSplits``) per ``cfg``; writes into ``cfg.out_dir``:
+
+    ``last.pt`` (everything needed to resume), ``best.pt`` (best validation F1 weights + arch + config),
+    ``curve.csv``, ``curve.png``, ``run.json``. With ``resume`` and an existing ``last.pt`` of the same
+    architecture, training continues from its epoch.
+    """
+    import torch
+
+    from companion.skeleton.skelunet import build_model, count_parameters, get_arch
+
+    torch.set_num_threads(cfg.threads)
+    arch = get_arch(cfg.arch)
+    out = Path(cfg.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    gen = seed_everything(cfg.seed)
+    device = pick_device(cfg.device)
+    model = build_model(arch).to(device)
+    opt = _make_optimizer(cfg, model.parameters())
+    loss_fn = make_loss(cfg, device)
+
+    maps = torch.from_numpy(pad_maps(data.train_maps, arch))[:, None]
+    targets = torch.from_numpy(np.ascontiguousarray(data.train_targets))[:, None]
+    h, w = data.train_targets.shape[1:]
+    if device.type == "cuda":
+        maps, targets = maps.to(device), targets.to(device)
+    n = len(maps)
+    if n == 0:
+        raise InputError("the training split is empty")
+
+    start_epoch, best_f1, best_epoch, wall_before = 0, -1.0, -1, 0.0
+    history: list[dict] = []
+    last_path = out / "last.pt"
+    if resume and last_path.is_file():
+        ck = load_checkpoint(last_path)
+        if ck["arch"] != arch.name:
+            raise InputError(
+                f"{last_path} holds {ck['arch']}, config asks for {arch.name}; use another out_dir"
+            )
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["optimizer"])
+        gen.set_state(ck["generator"])
+        start_epoch, best_f1, best_epoch = ck["epoch"], ck["best_f1"], ck["best_epoch"]
+        wall_before, history = ck["wall_s"], ck["history"]
+
+    t0 = time.perf_counter()
+    epoch = start_epoch
+    stopped_early = False
+    for epoch in range(start_epoch, cfg.epochs):
+        lr = _lr_at(cfg, epoch)
+        for group in opt.param_groups:
+            group["lr"] = lr
+        model.train()
+        order = torch.randperm(n, generator=gen)
+        steps = range(0, n, cfg.batch_size)
+        bar: Any = steps
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(
+                steps, desc=f"epoch {epoch + 1}/{cfg.epochs}", unit="batch", mininterval=5.0, leave=False
+            )
+        loss_sum, loss_n = 0.0, 0
+        for i in bar:
+            idx = order[i : i + cfg.batch_size]
+            x = maps[idx].to(device, torch.float32, non_blocking=True)
+            t = targets[idx].to(device, torch.float32, non_blocking=True)
+            loss = loss_fn(_crop(model(x), h, w), t)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            loss_sum += float(loss.detach()) * len(idx)
+            loss_n += len(idx)
+            if progress and (i // cfg.batch_size) % 20 == 0:
+                bar.set_postfix(loss=f"{loss_sum / loss_n:.4f}", lr=f"{lr:.2e}", refresh=False)
+        row: dict[str, Any] = {"epoch": epoch + 1, "lr": lr, "train_loss": loss_sum / max(loss_n, 1)}
+        if (epoch + 1) % cfg.eval_every_epochs == 0 or epoch + 1 == cfg.epochs:
+            prob = predict_prob(model, data.val_maps, arch, device=device)
+            s05 = pixel_scores(prob, data.val_targets, threshold=0.5)
+            s99 = pixel_scores(prob, data.val_targets, threshold=0.99)
+            row.update(
+                val_f1_05=s05.f1, val_f1_099=s99.f1, val_precision_05=s05.precision, val_recall_05=s05.recall
+            )
+            if s05.f1 > best_f1:
+                best_f1, best_epoch = s05.f1, epoch + 1
+                torch.save(
+                    {
+                        "arch": arch.name,
+                        "model": model.state_dict(),
+                        "epoch": epoch + 1,
+                        "val_f1_05": s05.f1,
+                        "config": asdict(cfg),
+                    },
+                    out / "best.pt",
+                )
+        wall = wall_before + time.perf_counter() - t0
+        row["wall_s"] = wall
+        history.append(row)
+        torch.save(
+            {
+                "arch": arch.name,
+                "model": model.state_dict(),
+                "optimizer": opt.state_dict(),
+                "generator": gen.get_state(),
+                "epoch": epoch + 1,
+                "best_f1": best_f1,
+                "best_epoch": best_epoch,
+                "wall_s": wall,
+                "history": history,
+                "config": asdict(cfg),
+            },
+            out / "last.pt.tmp",
+        )
+        (out / "last.pt.tmp").replace(last_path)
+        _write_curve(out, history)
+        if (epoch + 1) % 10 == 0:
+            _plot_curve(out, history)
+        if progress:
+            print(
+                f"epoch {epoch + 1}: loss {row['train_loss']:.5f} lr {lr:.2e} "
+                f"val F1@0.5 {row.get('val_f1_05', float('nan')):.4f} "
+                f"@0.99 {row.get('val_f1_099', float('nan')):.4f} "
+                f"best {best_f1:.4f}@{best_epoch} wall {wall:.0f}s",
+                flush=True,
+            )
+        if cfg.max_wall_s > 0 and wall >= cfg.max_wall_s:
+            stopped_early = epoch + 1 < cfg.epochs
+            break
+    _plot_curve(out, history)
+    result = TrainResult(
+        arch=arch.name,
+        n_parameters=count_parameters(model),
+        best_epoch=best_epoch,
+        best_val_f1_05=best_f1,
+        epochs_run=len(history),
+        wall_s=history[-1]["wall_s"] if history else 0.0,
+        stopped_early=stopped_early,
+        device=str(device),
+        threads=cfg.threads,
+        out_dir=str(out),
+        dataset=dataset_meta or {},
+    )
+    (out / "run.json").write_text(json.dumps(dict(result), indent=2))
+    return result
+
+
+def _write_curve(out: Path, history: list[dict]) -> None:
+    with open(out / "curve.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=CURVE_FIELDS, extrasaction="ignore")
+        writer.writeheader()
+        for row in history:
+            writer.writerow({k: row.get(k, "") for k in CURVE_FIELDS})
+
+
+def _plot_curve(out: Path, history: list[dict]) -> None:
+    if not history:
+        return
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ep = [r["epoch"] for r in history]
+    fig, ax1 = plt.subplots(figsize=(7, 4))
+    ax1.plot(ep, [r["train_loss"] for r in history], color="tab:blue", label="train loss")
+    ax1.set_xlabel("epoch")
+    ax1.set_ylabel("train loss", color="tab:blue")
+    ax1.set_yscale("log")
+    ax2 = ax1.twinx()
+    ev = [r for r in history if "val_f1_05" in r]
+    ax2.plot([r["epoch"] for r in ev], [r["val_f1_05"] for r in ev], color="tab:red", label="val F1 @0.5")
+    ax2.plot(
+        [r["epoch"] for r in ev], [r["val_f1_099"] for r in ev], color="tab:orange", label="val F1 @0.99"
+    )
+    ax2.axhline(0.8792, color="gray", linestyle="--", linewidth=0.8, label="paper F1 0.8792")
+    ax2.set_ylabel("F1")
+    ax2.set_ylim(0, 1)
+    fig.legend(loc="lower center", ncol=4, fontsize=8)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    fig.savefig(out / "curve.png", dpi=110)
+    plt.close(fig)

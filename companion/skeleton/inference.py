@@ -1,0 +1,221 @@
+"""SkelUnet CPU fast path: the exported ONNX graph run by onnxruntime (no torch needed).
+
+The graph (written by ``companion.learning.export``) takes ``map`` float32 (N, 1, H', W'), 1 = obstacle,
+already padded with obstacle as the architecture needs, and returns ``prob`` float32 (N, 1, h, w), the
+skeleton probability of the padded map's cells (``h = H' − before − after'`` … see ``padding_for``).
+Its metadata names the architecture and the padding rule, so :class:`OnnxSkelUnet` can take a free mask
+of any size at 0.125 m/cell: it pads, runs, and crops back to the map's own size.
+Resampling maps of another resolution to 0.125 m/cell is the caller's job (``companion.maps.resample``).
+"""
+
+from __future__ import annotations
+
+import json
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from companion.errors import InputError, ModelError
+
+__all__ = ["OnnxSkelUnet", "load_runner", "read_model_meta"]
+
+INPUT_NAME = "map"
+OUTPUT_NAME = "prob"
+
+
+def read_model_meta(session: Any, path: Path) -> dict:
+    meta = session.get_modelmeta().custom_metadata_map
+    if "skelunet" not in meta:
+        raise ModelError(f"{path} is not a SkelUnet export (no 'skelunet' metadata)")
+    try:
+        return json.loads(meta["skelunet"])
+    except json.JSONDecodeError as exc:
+        raise ModelError(f"{path}: bad SkelUnet metadata: {exc}") from exc
+
+
+def _session(path: Path, threads: int) -> Any:
+    import onnxruntime as ort
+
+    if not path.is_file():
+        raise ModelError(f"model file not found: {path}")
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = threads
+    opts.inter_op_num_threads = 1
+    opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
+    opts.log_severity_level = 3
+    try:
+        return ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+    except Exception as exc:  # onnxruntime raises its own untyped errors for corrupt graphs
+        raise ModelError(
+            f"cannot load model {path}: {type(exc).__name__}: {str(exc).splitlines()[0][:200]}"
+        ) from exc
+
+
+class OnnxSkelUnet:
+    """A loaded SkelUnet graph. ``threads``: onnxruntime intra-op threads (1 is fastest at 64²)."""
+
+    def __init__(self, path: Path, *, threads: int = 1) -> None:
+        if threads < 1:
+            raise InputError(f"threads must be >= 1, got {threads}")
+        self.path = Path(path)
+        self.session = _session(self.path, threads)
+        self.meta = read_model_meta(self.session, self.path)
+        from companion.skeleton.skelunet import get_arch
+
+        try:
+            self.arch = get_arch(self.meta["arch"])
+        except (KeyError, InputError) as exc:
+            raise ModelError(f"{self.path}: unknown architecture in metadata: {exc}") from exc
+
+    def _pad(self, obstacle: np.ndarray) -> tuple[np.ndarray, int, int]:
+        h, w = obstacle.shape[-2:]
+        bh, ah = self.arch.padding_for(h)
+        bw, aw = self.arch.padding_for(w)
+        pad = [(0, 0)] * (obstacle.ndim - 2) + [(bh, ah), (bw, aw)]
+        return np.pad(obstacle, pad, constant_values=1.0), h, w
+
+    def probability_batch(self, obstacle: np.ndarray) -> np.ndarray:
+        """Probabilities float32 (N, H, W) for obstacle maps (N, H, W), 1 = obstacle (uint8/bool/float)."""
+        obstacle = np.asarray(obstacle)
+        if obstacle.ndim != 3 or obstacle.shape[0] == 0 or min(obstacle.shape[1:]) == 0:
+            raise InputError(f"maps must have shape (N, H, W) with N, H, W >= 1, got {obstacle.shape}")
+        x, h, w = self._pad(obstacle.astype(np.float32, copy=False))
+        y = self.session.run([OUTPUT_NAME], {INPUT_NAME: x[:, None]})[0]
+        return np.ascontiguousarray(y[:, 0, :h, :w])
+
+    def probability(self, free: np.ndarray) -> np.ndarray:
+        """Probabilities float32 (H, W) for one free mask bool (H, W), True = free."""
+        free = np.asarray(free, dtype=bool)
+        if not free.any():
+            raise InputError("the map has no free space")
+        return self.probability_batch((~free)[None].astype(np.float32))[0]
+
+
+@lru_cache(maxsize=4)
+def _cached_runner(path: str, mtime_ns: int, threads: int) -> OnnxSkelUnet:
+    return OnnxSkelUnet(Path(path), threads=threads)
+
+
+def load_runner(path: Path, *, threads: int = 1) -> OnnxSkelUnet:
+    """An :class:`OnnxSkelUnet` for ``path``, shared between callers (reloaded if the file changes)."""
+    p = Path(path).resolve()
+    if not p.is_file():
+        raise ModelError(f"model file not found: {p}")
+    return _cached_runner(str(p), p.stat().st_mtime_ns, threads)
+
+
+def join_fragments(
+    skeleton: np.ndarray, prob: np.ndarray, free: np.ndarray, *, min_fragment_px: int = 3
+) -> np.ndarray:
+    """Make the skeleton of every free region one piece, as Zhang-Suen's is, at the least added cost.
+
+    ``skeleton`` bool (H, W) ⊂ ``free`` bool (H, W); ``prob`` float (H, W), the model's probabilities.
+    In each free region with several 8-connected skeleton pieces, pieces of fewer than
+    ``min_fragment_px`` cells are dropped (speckle), and the rest are joined by a minimum spanning tree
+    of cheapest 8-connected paths through free cells, a cell costing 1 − prob (so the joins follow the
+    model's own sub-threshold ridge): one multi-source front propagation (``skimage.graph.MCP_Connect``)
+    finds, for every pair of pieces whose fronts meet, their cheapest link. A free region without any
+    skeleton cell gets its most probable cell (Zhang-Suen never deletes a region entirely). Maps whose
+    regions each hold one piece (nearly all) cost two labelling passes.
+    """
+    import cv2
+
+    skel = np.asarray(skeleton, dtype=bool).copy()
+    free = np.asarray(free, dtype=bool)
+    prob = np.asarray(prob, dtype=np.float64)
+    n_s, s_lab = cv2.connectedComponents(skel.view(np.uint8), connectivity=8)
+    n_r, r_lab = cv2.connectedComponents(free.view(np.uint8), connectivity=8)
+    comp_region = np.zeros(n_s, dtype=np.int64)
+    comp_region[s_lab.ravel()] = r_lab.ravel()
+    per_region = np.bincount(comp_region[1:], minlength=n_r)
+    for region in np.flatnonzero(per_region[1:] == 0) + 1:
+        cell = np.unravel_index(int(np.argmax(np.where(r_lab == region, prob, -1.0))), prob.shape)
+        skel[cell] = True
+    if (per_region[1:] <= 1).all():
+        return skel
+    sizes = np.bincount(s_lab.ravel(), minlength=n_s)
+    # Drop specks, but never a region's largest piece.
+    largest = np.zeros(n_r, dtype=np.int64)
+    order = np.argsort(sizes[1:], kind="stable") + 1
+    largest[comp_region[order]] = order  # the last write per region is its largest piece
+    multi = per_region[comp_region] > 1
+    speck = (sizes < min_fragment_px) & multi
+    speck[largest[comp_region[1:]]] = False
+    speck[0] = False
+    skel[speck[s_lab]] = False
+    keep = multi & ~speck
+    keep[0] = False
+    pieces = np.bincount(comp_region[keep], minlength=n_r)
+    if pieces.max(initial=0) > 1:
+        # Work only on the bounding box of the regions that need joins (they are closed in free space).
+        rows, cols = np.nonzero(np.isin(r_lab, np.flatnonzero(pieces > 1)))
+        box = (slice(rows.min(), rows.max() + 1), slice(cols.min(), cols.max() + 1))
+        sub = np.ascontiguousarray(skel[box])
+        _join_mst(sub, s_lab[box], keep, prob[box], free[box] & (pieces[r_lab[box]] > 1))
+        skel[box] = sub
+    return skel
+
+
+def _join_mst(
+    skel: np.ndarray, labels: np.ndarray, keep: np.ndarray, prob: np.ndarray, free: np.ndarray
+) -> None:
+    """Add the cheapest-path minimum spanning forest joining the pieces flagged in ``keep``.
+
+    One multi-source Dijkstra over the 8-connected free cells (scipy) gives each cell its nearest piece;
+    every grid edge between cells of different pieces is a candidate link (cost: both distances plus the
+    edge); Kruskal on the candidates picks the links, traced back through the predecessors.
+    """
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    h, w = free.shape
+    node_cost = (1.0 - np.clip(prob, 0.0, 1.0) + 1e-3).ravel()
+    idx = np.arange(h * w).reshape(h, w)
+    src, dst, wgt = [], [], []
+    for dr, dc, step in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, np.sqrt(2.0)), (1, -1, np.sqrt(2.0))):
+        r0, r1 = slice(0, h - dr), slice(dr, h)
+        c0, c1 = (slice(0, w - dc), slice(dc, w)) if dc >= 0 else (slice(-dc, w), slice(0, w + dc))
+        ok = free[r0, c0] & free[r1, c1]
+        a, b = idx[r0, c0][ok], idx[r1, c1][ok]
+        src.append(a)
+        dst.append(b)
+        wgt.append(step * 0.5 * (node_cost[a] + node_cost[b]))
+    a, b, wt = np.concatenate(src), np.concatenate(dst), np.concatenate(wgt)
+    graph = csr_matrix((wt, (a, b)), shape=(h * w, h * w))
+    comp = labels.ravel()
+    starts = np.flatnonzero(keep[comp])
+    dist, pred, origin = dijkstra(
+        graph, directed=False, indices=starts, min_only=True, return_predecessors=True
+    )
+    origin = np.where(origin >= 0, origin, starts[0])  # unreached cells (-9999) are masked below
+    reach = np.isfinite(dist[a]) & np.isfinite(dist[b])
+    ca, cb = comp[origin[a]], comp[origin[b]]
+    cand = reach & (ca != cb)
+    ea, eb = a[cand], b[cand]
+    cost = dist[ea] + dist[eb] + wt[cand]
+    pa, pb = np.minimum(ca[cand], cb[cand]), np.maximum(ca[cand], cb[cand])
+    order = np.argsort(cost, kind="stable")
+    parent: dict[int, int] = {}
+
+    def find(c: int) -> int:
+        parent.setdefault(c, c)
+        while parent[c] != c:
+            parent[c] = parent[parent[c]]
+            c = parent[c]
+        return c
+
+    flat = skel.reshape(-1)
+    assert np.shares_memory(flat, skel), "skel must be C-contiguous"
+    for k in order:
+        ra, rb = find(int(pa[k])), find(int(pb[k]))
+        if ra == rb:
+            continue
+        parent[ra] = rb
+        for node in (int(ea[k]), int(eb[k])):
+            while node >= 0 and not flat[node]:
+                flat[node] = True
+                node = int(pred[node])

@@ -1,0 +1,105 @@
+"""SkelUnet architecture: the paper's 1,462 parameters and layer shapes (shared/DESIGN.md), the variant."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from companion.errors import InputError  # noqa: E402
+from companion.skeleton.skelunet import (  # noqa: E402
+    ARCHITECTURES,
+    build_model,
+    count_parameters,
+    get_arch,
+    layer_shapes,
+)
+
+PAPER = ARCHITECTURES["skelunet-paper"]
+
+
+def test_paper_has_1462_parameters() -> None:
+    assert PAPER.n_parameters == 1462
+    assert count_parameters(build_model(PAPER)) == 1462
+
+
+def test_paper_layer_shapes_match_design_arithmetic() -> None:
+    # shared/DESIGN.md: 104² in; 2 ch at 100²; 4 ch at 46²; 6 ch at 19²; up 3 ch 38², cat 7; 4 ch 34²;
+    # up 2 ch 68², cat 4; 2 ch 64²; 1×1 → 1 ch 64².
+    assert layer_shapes(PAPER, 64) == {
+        "in": (1, 104),
+        "e1": (2, 100),
+        "e2": (4, 46),
+        "e3": (6, 19),
+        "u2": (3, 38),
+        "cat2": (7, 38),
+        "d2": (4, 34),
+        "u1": (2, 68),
+        "cat1": (4, 68),
+        "out": (1, 64),
+    }
+    assert PAPER.padding_for(64) == (20, 20)
+
+
+def test_paper_module_shapes_by_hooks() -> None:
+    model = build_model(PAPER).eval()
+    seen: dict[str, tuple[int, ...]] = {}
+    for name in ("enc1", "enc2", "enc3", "up2", "dec2", "up1", "dec1", "head"):
+        getattr(model, name).register_forward_hook(
+            lambda m, i, o, n=name: seen.__setitem__(n, tuple(o.shape[1:]))
+        )
+    with torch.no_grad():
+        out = model(torch.ones(1, 1, 104, 104))
+    assert tuple(out.shape) == (1, 1, 64, 64)
+    assert seen == {
+        "enc1": (2, 100, 100),
+        "enc2": (4, 46, 46),
+        "enc3": (6, 19, 19),
+        "up2": (3, 38, 38),
+        "dec2": (4, 34, 34),
+        "up1": (2, 68, 68),
+        "dec1": (2, 64, 64),
+        "head": (1, 64, 64),
+    }
+    convs = [m for m in model.modules() if isinstance(m, torch.nn.Conv2d)]
+    assert all(
+        m.kernel_size in ((3, 3), (1, 1)) and m.padding == (0, 0) and m.stride == (1, 1) for m in convs
+    )
+
+
+@pytest.mark.parametrize("name", sorted(ARCHITECTURES))
+@pytest.mark.parametrize("size", [(64, 64), (61, 57), (100, 37)])
+def test_fully_convolutional_any_size(name: str, size: tuple[int, int]) -> None:
+    arch = ARCHITECTURES[name]
+    model = build_model(arch).eval()
+    assert count_parameters(model) == arch.n_parameters
+    (bh, ah), (bw, aw) = arch.padding_for(size[0]), arch.padding_for(size[1])
+    with torch.no_grad():
+        out = model(torch.ones(1, 1, size[0] + bh + ah, size[1] + bw + aw))
+    assert out.shape[-2:] == (size[0] + ah - bh, size[1] + aw - bw)
+
+
+def test_he_initialisation() -> None:
+    torch.manual_seed(0)
+    model = build_model(ARCHITECTURES["skelunet-wide"])
+    conv = [m for m in model.modules() if isinstance(m, torch.nn.Conv2d) and m.weight.numel() > 500][0]
+    fan_in = conv.weight[0].numel()
+    assert float(conv.weight.detach().std()) == pytest.approx(np.sqrt(2.0 / fan_in), rel=0.15)
+    assert float(conv.bias.detach().abs().max()) == 0.0
+
+
+def test_unknown_arch() -> None:
+    with pytest.raises(InputError, match="unknown SkelUnet architecture"):
+        get_arch("skelunet-huge")
+
+
+def test_space_to_depth_option() -> None:
+    from companion.skeleton.skelunet import SamePadUnetArch
+
+    arch = SamePadUnetArch(name="s2d", widths=(16, 32, 48), factor=4, bottleneck_convs=2, head_hidden=64)
+    model = build_model(arch).eval()
+    assert count_parameters(model) == arch.n_parameters
+    assert arch.padding_for(61) == (0, 3)
+    with torch.no_grad():
+        assert model(torch.ones(1, 1, 64, 80)).shape == (1, 1, 64, 80)

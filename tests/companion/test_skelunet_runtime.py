@@ -1,0 +1,116 @@
+"""The shipped SkelUnet, run by onnxruntime only: a quality gate on fresh maps, any size, bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from companion.errors import InputError, ModelError
+from companion.learning.dataset import zhang_suen_targets
+from companion.learning.metrics import pixel_scores
+from companion.maps.dungeon import DungeonParams, generate_dungeons
+from companion.skeleton.base import get_skeletonizer
+from companion.skeleton.inference import OnnxSkelUnet
+from companion.skeleton.skelunet import DEFAULT_MODEL_PATH, MODELS_DIR, SkelUnetSkeletonizer, get_arch
+
+# A seed no dataset of configs/skelunet.toml uses: these maps are fresh.
+GATE_SEED = 424242
+
+
+@pytest.fixture(scope="module")
+def runner() -> OnnxSkelUnet:
+    return OnnxSkelUnet(DEFAULT_MODEL_PATH)
+
+
+def test_shipped_model_and_card() -> None:
+    card = json.loads((MODELS_DIR / "model_card.json").read_text())
+    for entry in card["models"]:
+        path = MODELS_DIR / entry["file"]
+        assert path.is_file() and path.stat().st_size < 1_000_000
+        assert entry["n_parameters"] == get_arch(entry["arch"]).n_parameters
+    assert card["models"][0]["file"] == DEFAULT_MODEL_PATH.name
+
+
+def test_quality_gate_f1_on_200_fresh_maps(runner: OnnxSkelUnet) -> None:
+    maps, _ = generate_dungeons(200, seed=GATE_SEED)
+    targets = zhang_suen_targets(maps)
+    prob = runner.probability_batch(maps)
+    scores = pixel_scores(prob * (maps == 0), targets, threshold=0.5)
+    assert scores.f1 >= 0.90, scores
+
+
+def test_skeletonizer_registered_and_inside_free_space() -> None:
+    skel = get_skeletonizer("skelunet")
+    assert skel.name == "skelunet"
+    maps, _ = generate_dungeons(3, seed=GATE_SEED + 1)
+    for m in maps:
+        out = skel.skeletonize(m == 0)
+        assert out.dtype == np.bool_ and out.shape == m.shape
+        assert not (out & (m == 1)).any()
+
+
+@pytest.mark.parametrize("shape", [(64, 64), (61, 57), (100, 37), (256, 256)])
+def test_any_map_size(shape: tuple[int, int]) -> None:
+    side = max(shape)
+    maps, _ = generate_dungeons(1, seed=GATE_SEED + 2, params=DungeonParams().scaled(side))
+    free = maps[0][: shape[0], : shape[1]] == 0
+    if not free.any():
+        free[0, 0] = True
+    out = SkelUnetSkeletonizer().skeletonize(free)
+    assert out.shape == shape and not (out & ~free).any()
+
+
+def test_bad_maps_get_clear_errors() -> None:
+    skel = SkelUnetSkeletonizer()
+    with pytest.raises(InputError, match="binary"):
+        skel.skeletonize(np.full((64, 64), 0.5))
+    with pytest.raises(InputError, match="non-empty 2-D"):
+        skel.skeletonize(np.zeros((0, 64), dtype=bool))
+    with pytest.raises(InputError, match="no free space"):
+        skel.skeletonize(np.zeros((64, 64), dtype=bool))
+    with pytest.raises(InputError, match="threshold"):
+        SkelUnetSkeletonizer(threshold=1.5)
+
+
+def test_corrupt_or_missing_weights(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.onnx"
+    bad.write_bytes(DEFAULT_MODEL_PATH.read_bytes()[:1000])
+    with pytest.raises(ModelError, match="cannot load model"):
+        OnnxSkelUnet(bad)
+    with pytest.raises(ModelError, match="not found"):
+        SkelUnetSkeletonizer(tmp_path / "missing.onnx")
+
+
+def test_runtime_does_not_import_torch() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "from companion.skeleton import get_skeletonizer\n"
+        "free = np.zeros((64, 64), bool); free[10:50, 20:30] = True\n"
+        "assert get_skeletonizer('skelunet').skeletonize(free).any()\n"
+        "assert 'torch' not in sys.modules\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
+
+
+def test_join_fragments_hand_built() -> None:
+    from companion.skeleton.inference import join_fragments
+
+    free = np.zeros((9, 20), dtype=bool)
+    free[1:8, 1:12] = True  # region A
+    free[1:8, 14:19] = True  # region B, no skeleton predicted
+    prob = np.zeros(free.shape)
+    prob[4, 2:11] = 0.9
+    prob[4, 6] = 0.3  # a dip below the threshold splits A's ridge
+    prob[2, 16] = 0.4  # B's most probable cell
+    skel = (prob >= 0.5) & free
+    skel[1, 1] = True  # a one-cell speck
+    out = join_fragments(skel, prob, free)
+    assert out[4, 2:11].all()  # the gap is bridged along the ridge, the speck dropped
+    assert not out[1, 1] and out[2, 16]
+    assert int(out[:, :13].sum()) == 9 and int(out[:, 13:].sum()) == 1
