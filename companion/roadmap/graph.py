@@ -28,6 +28,8 @@ from companion.roadmap.collision import segment_collides, segments_collide
 __all__ = ["Roadmap", "RoadmapPath", "knn_edges", "free_regions", "check_query", "DEFAULT_K"]
 
 DEFAULT_K = 6
+# Up to this length (cells) a single segment is checked faster in plain Python than by the array kernel.
+_SCALAR_CHECK_MAX_PX = 24.0
 _FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
 
 
@@ -134,6 +136,7 @@ class Roadmap:
         )
         self._tree = cKDTree(self.vertices_rc) if len(self.vertices_rc) else None
         self._xy = self.vertices_rc[:, ::-1].astype(np.float64)
+        self._xy_int = np.ascontiguousarray(self.vertices_rc[:, ::-1])
         self._xy_list = [tuple(p) for p in self._xy.tolist()]
         self._adjacency = self._build_adjacency()
 
@@ -187,8 +190,16 @@ class Roadmap:
         t1 = time.perf_counter()
         chain, _ = self._astar(s_v, g_v)
         t2 = time.perf_counter()
-        pts = [*s_lead, *(tuple(self.vertices_rc[v]) for v in chain), *reversed(g_lead)]
-        path = np.asarray(_dedupe(pts), dtype=float)
+        pts = np.concatenate(
+            [
+                np.asarray(s_lead).reshape(-1, 2),
+                self.vertices_rc[chain],
+                np.asarray(g_lead[::-1]).reshape(-1, 2),
+            ]
+        )
+        keep = np.ones(len(pts), dtype=bool)
+        keep[1:] = (pts[1:] != pts[:-1]).any(axis=1)  # a query point that is itself a vertex appears twice
+        path = pts[keep].astype(float)
         length = float(np.hypot(*np.diff(path, axis=0).T).sum()) if len(path) > 1 else 0.0
         timings = {"connect": (t1 - t0) * 1e3, "search": (t2 - t1) * 1e3}
         return RoadmapPath(path, length, tuple(chain), timings)
@@ -199,14 +210,21 @@ class Roadmap:
         in_region = np.flatnonzero(self.vertex_region == region)
         if in_region.size == 0 or self._tree is None:
             raise NoPathError(f"the roadmap has no vertex in the free region of the {what}")
-        p = np.array([[cell[1], cell[0]]], dtype=np.float64)
+        p = np.array([[cell[1], cell[0]]], dtype=np.int64)
         xy = (float(cell[1]), float(cell[0]))
         # The nearest few are tried one by one in plain Python (usually the first is visible); a larger
         # neighbourhood is checked as one vectorized batch.
-        _, near = self._tree.query(cell, k=min(4, self.vertex_count))
-        for v in np.atleast_1d(near).tolist():
-            if self.vertex_region[v] == region and not segment_collides(self._occupied, xy, self._xy_list[v]):
-                return int(v), [cell]
+        dist, near = self._tree.query(cell, k=min(4, self.vertex_count))
+        near = np.atleast_1d(near)
+        near = near[self.vertex_region[near] == region]
+        if near.size and np.max(dist) <= _SCALAR_CHECK_MAX_PX:
+            for v in near.tolist():
+                if not segment_collides(self._occupied, xy, self._xy_list[v]):
+                    return int(v), [cell]
+        elif near.size:  # long segments: one vectorized call costs less than a Python walk along each
+            free = ~segments_collide(self._occupied, np.repeat(p, near.size, axis=0), self._xy_int[near])
+            if free.any():
+                return int(near[np.argmax(free)]), [cell]
         k = 32
         total = self.vertex_count
         while True:
@@ -215,7 +233,7 @@ class Roadmap:
             idx = np.atleast_1d(idx.reshape(-1))
             idx = idx[self.vertex_region[idx] == region]
             if idx.size:
-                free = ~segments_collide(self._occupied, np.repeat(p, idx.size, axis=0), self._xy[idx])
+                free = ~segments_collide(self._occupied, np.repeat(p, idx.size, axis=0), self._xy_int[idx])
                 if free.any():
                     return int(idx[np.argmax(free)]), [cell]
             if kk == total:
@@ -230,33 +248,38 @@ class Roadmap:
         return target, [(int(r), int(c)) for r, c in grid_path[:-1]]
 
     def _astar(self, s: int, g: int) -> tuple[list[int], float]:
+        """A* from vertex s to vertex g; the Euclidean distance to g is admissible and consistent, since
+        every edge weighs its Euclidean length. Returns (vertex chain, length in cells)."""
         if s == g:
             return [s], 0.0
-        xy = self._xy_list
-        gx, gy = xy[g]
+        n = self.vertex_count
+        # The heuristic for every vertex at once: one vectorized call beats a hypot per push.
+        h = np.hypot(self._xy[:, 0] - self._xy[g, 0], self._xy[:, 1] - self._xy[g, 1]).tolist()
         indptr, nbr, wt = self._adjacency
-        best = {s: 0.0}
-        parent = {s: -1}
-        open_heap = [(math.hypot(xy[s][0] - gx, xy[s][1] - gy), 0.0, s)]
-        closed = set()
-        while open_heap:
-            _, cost, v = heapq.heappop(open_heap)
-            if v in closed:
+        cost = [math.inf] * n
+        parent = [-1] * n
+        closed = bytearray(n)
+        cost[s] = 0.0
+        heap = [(h[s], s)]
+        pop, push = heapq.heappop, heapq.heappush
+        while heap:
+            _, v = pop(heap)
+            if closed[v]:
                 continue
             if v == g:
                 chain = [v]
-                while parent[chain[-1]] != -1:
+                while chain[-1] != s:
                     chain.append(parent[chain[-1]])
-                return chain[::-1], cost
-            closed.add(v)
+                return chain[::-1], cost[g]
+            closed[v] = 1
+            cv = cost[v]
             for e in range(indptr[v], indptr[v + 1]):
                 u = nbr[e]
-                nc = cost + wt[e]
-                if nc < best.get(u, math.inf):
-                    best[u] = nc
+                nc = cv + wt[e]
+                if nc < cost[u]:
+                    cost[u] = nc
                     parent[u] = v
-                    ux, uy = xy[u]
-                    heapq.heappush(open_heap, (nc + math.hypot(ux - gx, uy - gy), nc, u))
+                    push(heap, (nc + h[u], u))
         raise NoPathError("the roadmap does not join start and goal (its components are not repaired)")
 
     # ----------------------------------------------------------------------------------------------
@@ -290,14 +313,6 @@ class Roadmap:
             if isinstance(exc, MapFormatError):
                 raise
             raise MapFormatError(f"{path}: cannot read roadmap ({exc})") from None
-
-
-def _dedupe(points: list[tuple[int, int]]) -> list[tuple[int, int]]:
-    out: list[tuple[int, int]] = []
-    for p in points:
-        if not out or out[-1] != p:
-            out.append(p)
-    return out
 
 
 def _ms(t0: float) -> float:
