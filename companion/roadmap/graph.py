@@ -30,6 +30,7 @@ __all__ = ["Roadmap", "RoadmapPath", "knn_edges", "free_regions", "check_query",
 DEFAULT_K = 6
 # Up to this length (cells) a single segment is checked faster in plain Python than by the array kernel.
 _SCALAR_CHECK_MAX_PX = 24.0
+_BRUTE_FORCE_MAX_VERTICES = 1024
 _FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
 
 
@@ -207,17 +208,25 @@ class Roadmap:
     def _join(self, cell: tuple[int, int], region: int, what: str) -> tuple[int, list[tuple[int, int]]]:
         """The vertex a query point joins: the nearest visible one of its region, or, when it sees none,
         the nearest one reached by a grid path. Returns (vertex, leading points from the cell)."""
-        in_region = np.flatnonzero(self.vertex_region == region)
-        if in_region.size == 0 or self._tree is None:
+        if self._tree is None:
             raise NoPathError(f"the roadmap has no vertex in the free region of the {what}")
         p = np.array([[cell[1], cell[0]]], dtype=np.int64)
         xy = (float(cell[1]), float(cell[0]))
         # The nearest few are tried one by one in plain Python (usually the first is visible); a larger
-        # neighbourhood is checked as one vectorized batch.
-        dist, near = self._tree.query(cell, k=min(4, self.vertex_count))
-        near = np.atleast_1d(near)
+        # neighbourhood is checked as one vectorized batch. On small roadmaps a brute-force distance beats
+        # the KD-tree's call overhead.
+        kk = min(4, self.vertex_count)
+        if self.vertex_count <= _BRUTE_FORCE_MAX_VERTICES:
+            d2 = (self.vertices_rc[:, 0] - cell[0]) ** 2 + (self.vertices_rc[:, 1] - cell[1]) ** 2
+            near = np.argpartition(d2, kk - 1)[:kk] if kk < self.vertex_count else np.arange(kk)
+            near = near[np.argsort(d2[near], kind="stable")]
+            far_px = float(np.sqrt(d2[near[-1]]))
+        else:
+            dist, near = self._tree.query(cell, k=kk)
+            near = np.atleast_1d(near)
+            far_px = float(np.max(dist))
         near = near[self.vertex_region[near] == region]
-        if near.size and np.max(dist) <= _SCALAR_CHECK_MAX_PX:
+        if near.size and far_px <= _SCALAR_CHECK_MAX_PX:
             for v in near.tolist():
                 if not segment_collides(self._occupied, xy, self._xy_list[v]):
                     return int(v), [cell]
@@ -242,6 +251,9 @@ class Roadmap:
         # Nobody in sight: walk the grid to the nearest vertex of the region.
         from companion.roadmap.grid_astar import grid_astar
 
+        in_region = np.flatnonzero(self.vertex_region == region)
+        if in_region.size == 0:
+            raise NoPathError(f"the roadmap has no vertex in the free region of the {what}")
         target = int(in_region[np.argmin(np.hypot(*(self.vertices_rc[in_region] - cell).T))])
         tr, tc = self.vertices_rc[target]
         grid_path, _ = grid_astar(self.grid.free, cell, (int(tr), int(tc)))
