@@ -9,13 +9,12 @@ stage and pyastar2d's grid A* for queries. Prints a Markdown table; ``--out`` al
 from __future__ import annotations
 
 import argparse
-import time
-from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 
 import numpy as np
 from skimage.morphology import skeletonize
+from timing import median_ms  # benchmarks/timing.py, beside this script
 
 from companion.maps.dungeon import DungeonParams, generate_dungeons
 from companion.maps.grid import OccupancyGrid
@@ -24,16 +23,6 @@ from companion.roadmap.graph import free_regions
 from companion.roadmap.grid_astar import grid_astar, pyastar2d_path
 from companion.roadmap.maprm import build_maprm
 from companion.skeleton import ZhangSuenSkeletonizer, get_skeletonizer
-
-
-def _median_ms(fn: Callable[[], object], repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t) * 1e3)
-    return float(np.median(times))
-
 
 Query = tuple[tuple[int, int], tuple[int, int]]
 
@@ -63,9 +52,9 @@ def bench_size(size: int, n_maps: int, n_queries: int, repeats: int, seed: int) 
     for m in maps:
         grid = OccupancyGrid.from_obstacles(m)
         free = grid.free.copy()
-        add("skimage zhang (peer)", _median_ms(lambda free=free: skeletonize(free, method="zhang"), repeats))
+        add("skimage zhang (peer)", median_ms(lambda free=free: skeletonize(free, method="zhang"), repeats))
         if skelunet is not None:
-            add("skelunet skeleton", _median_ms(lambda grid=grid: skelunet.skeletonize(grid.free), repeats))
+            add("skelunet skeleton", median_ms(lambda grid=grid: skelunet.skeletonize(grid.free), repeats))
         builds = [build_roadmap(grid, zs) for _ in range(repeats)]
         for stage in ("skeleton", "polygons", "graph", "repair"):
             add(f"zs {stage}", float(np.median([b.timings_ms[stage] for b in builds])))
@@ -89,11 +78,11 @@ def bench_size(size: int, n_maps: int, n_queries: int, repeats: int, seed: int) 
         mp = build_maprm(grid, rng=np.random.default_rng(seed), n_samples=max(200, size * size // 40))
         add("maprm build with repair", float(sum(mp.timings_ms.values())))
         for s, g in _queries(grid, n_queries, rng):
-            add("zs roadmap query", _median_ms(partial(rm.query, s, g), repeats))
-            add("maprm roadmap query", _median_ms(partial(mp.query, s, g), repeats))
-            add("pyastar2d grid A* (peer)", _median_ms(partial(pyastar2d_path, grid.free, s, g), repeats))
+            add("zs roadmap query", median_ms(partial(rm.query, s, g), repeats))
+            add("maprm roadmap query", median_ms(partial(mp.query, s, g), repeats))
+            add("pyastar2d grid A* (peer)", median_ms(partial(pyastar2d_path, grid.free, s, g), repeats))
             if size <= 256:  # pure-Python grid A* takes about half a second a query at 1024²
-                add("grid A* (ours)", _median_ms(partial(grid_astar, grid.free, s, g), 1))
+                add("grid A* (ours)", median_ms(partial(grid_astar, grid.free, s, g), 1))
     return {k: float(np.median(v)) for k, v in rows.items()}
 
 

@@ -17,22 +17,11 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-
-
-def _median_ms(fn: Callable[[], object], repeats: int, warmup: int) -> float:
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t) * 1e3)
-    return float(np.median(times))
+from timing import median_ms  # benchmarks/timing.py, beside this script
 
 
 def _mosaics(n_maps: int, size: int, seed: int) -> np.ndarray:
@@ -94,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
             target = skeletonize(free, method="zhang")
             counts += [(pred & target).sum(), (pred & ~target).sum(), (~pred & target).sum()]
             for name, fn in fns.items():
-                times.setdefault(name, []).append(_median_ms(fn, repeats, warmup))
+                times.setdefault(name, []).append(median_ms(fn, repeats, warmup))
         f1 = 2 * counts[0] / max(2 * counts[0] + counts[1] + counts[2], 1)
         rows.append((size, {k: float(np.median(v)) for k, v in times.items()}, float(f1)))
 

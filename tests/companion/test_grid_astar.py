@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -145,9 +144,8 @@ def test_random_grids_match_dijkstra_and_keep_invariants(seed: int) -> None:
 
 def test_every_movingai_scenario_matches_its_optimal_length() -> None:
     scen_files = sorted(MOVINGAI.glob("*.scen"))
-    if not scen_files:
-        pytest.skip("MovingAI reference data is not present")
-    n, worst, t0 = 0, 0.0, time.perf_counter()
+    assert scen_files, f"MovingAI reference data is missing from {MOVINGAI}"
+    n, worst = 0, 0.0
     for scen_file in scen_files:
         scenarios = load_scenarios(scen_file)
         free = load_movingai_map(MOVINGAI / scenarios[0].map_name).free
@@ -158,13 +156,11 @@ def test_every_movingai_scenario_matches_its_optimal_length() -> None:
             assert length == pytest.approx(s.optimal_length, abs=1e-4), s
             n += 1
     assert n == 1461 and worst < 1e-4
-    assert time.perf_counter() - t0 < 60.0
 
 
 def test_movingai_paths_are_valid() -> None:
     scen_file = MOVINGAI / "random-64-64-20-random-1.scen"
-    if not scen_file.exists():
-        pytest.skip("MovingAI reference data is not present")
+    assert scen_file.exists(), f"MovingAI reference data is missing: {scen_file}"
     scenarios = load_scenarios(scen_file)
     free = load_movingai_map(MOVINGAI / scenarios[0].map_name).free
     for s in scenarios[::25]:

@@ -9,20 +9,8 @@ from companion.roadmap.planners import METHODS, PlannerOptions, make_planner
 from tests.companion.roadmap.supercover import supercover, walk_collides
 
 
-def _available(method):
-    try:
-        p = make_planner(method)
-        p.prepare(OccupancyGrid(free=np.ones((8, 8), bool)))
-    except InputError as exc:
-        assert "model" in str(exc)  # only the learned skeleton may be missing, and it says why
-        return False
-    return True
-
-
 @pytest.mark.parametrize("method", [m for m in METHODS])
 def test_every_planner_keeps_the_invariants(method):
-    if not _available(method):
-        pytest.skip("no SkelUnet model in this checkout")
     maps, _ = generate_dungeons(5, seed=31)
     rng = np.random.default_rng(4)
     astar = make_planner("astar")
