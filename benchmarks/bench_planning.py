@@ -40,10 +40,7 @@ def bench_size(size: int, n_maps: int, n_queries: int, repeats: int, seed: int) 
     maps, _ = generate_dungeons(n_maps, seed=seed, params=params)
     rng = np.random.default_rng(seed)
     zs = ZhangSuenSkeletonizer()
-    try:
-        skelunet = get_skeletonizer("skelunet")
-    except Exception:  # noqa: BLE001 - the learned model is optional for this table
-        skelunet = None
+    skelunet = get_skeletonizer("skelunet")  # ships in the package
     rows: dict[str, list[float]] = {}
 
     def add(key: str, value: float) -> None:
@@ -53,8 +50,7 @@ def bench_size(size: int, n_maps: int, n_queries: int, repeats: int, seed: int) 
         grid = OccupancyGrid.from_obstacles(m)
         free = grid.free.copy()
         add("skimage zhang (peer)", median_ms(lambda free=free: skeletonize(free, method="zhang"), repeats))
-        if skelunet is not None:
-            add("skelunet skeleton", median_ms(lambda grid=grid: skelunet.skeletonize(grid.free), repeats))
+        add("skelunet skeleton", median_ms(partial(skelunet.skeletonize, grid.free), repeats))
         builds = [build_roadmap(grid, zs) for _ in range(repeats)]
         for stage in ("skeleton", "polygons", "graph", "repair"):
             add(f"zs {stage}", float(np.median([b.timings_ms[stage] for b in builds])))
@@ -71,10 +67,8 @@ def bench_size(size: int, n_maps: int, n_queries: int, repeats: int, seed: int) 
         )
         add("zs build with repair", float(np.median([sum(b.timings_ms.values()) for b in builds])))
         rm = builds[0]
-        if skelunet is not None:
-            sk_builds = [build_roadmap(grid, skelunet) for _ in range(repeats)]
-            sk_ms = [sum(b.timings_ms.values()) for b in sk_builds]
-            add("skelunet build with repair", float(np.median(sk_ms)))
+        sk_builds = [build_roadmap(grid, skelunet) for _ in range(repeats)]
+        add("skelunet build with repair", float(np.median([sum(b.timings_ms.values()) for b in sk_builds])))
         mp = build_maprm(grid, rng=np.random.default_rng(seed), n_samples=max(200, size * size // 40))
         add("maprm build with repair", float(sum(mp.timings_ms.values())))
         for s, g in _queries(grid, n_queries, rng):

@@ -28,10 +28,10 @@ class _Parser(argparse.ArgumentParser):
 
 def _command_modules() -> list[Callable[[argparse._SubParsersAction], None]]:
     """Each module adds its subcommands; handlers are stored as ``func`` on the parsed namespace."""
-    from companion import cli_plan
+    from companion import cli_bench, cli_plan
     from companion.learning import cli as learning_cli
 
-    return [cli_plan.add_commands, learning_cli.add_commands]
+    return [cli_plan.add_commands, cli_bench.add_commands, learning_cli.add_commands]
 
 
 def build_parser() -> argparse.ArgumentParser:

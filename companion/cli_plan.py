@@ -62,21 +62,15 @@ def _cell(
     grid: OccupancyGrid, px: tuple[float, float] | None, m: tuple[float, float] | None, what: str
 ) -> tuple[int, int]:
     if px is None:
-        assert m is not None
-        px = tuple(grid.world_to_px(np.array([m]))[0])  # type: ignore[assignment]
-        assert px is not None
-        if not grid.contains_px(*px):
+        assert m is not None  # PlanConfig guarantees exactly one of the two
+        x_px, y_px = grid.world_to_px(np.array([m]))[0]
+        if not grid.contains_px(x_px, y_px):
             raise InputError(f"{what} {m[0]:g},{m[1]:g} m lies outside the map")
+        px = (float(x_px), float(y_px))
     try:
         return grid.px_to_cell(*px)
     except InputError as exc:
         raise InputError(f"{what}: {exc}") from None
-
-
-def _load(cfg: PlanConfig) -> OccupancyGrid:
-    from companion.maps.io import load_map
-
-    return load_map(cfg.map_path, invert=cfg.invert, resolution_m=cfg.resolution_m)
 
 
 def _prepare(planner, grid: OccupancyGrid, cfg: PlanConfig) -> dict[str, float]:
@@ -103,7 +97,9 @@ def _prepare(planner, grid: OccupancyGrid, cfg: PlanConfig) -> dict[str, float]:
 def run_plan(cfg: PlanConfig) -> tuple[dict, PlanResult | None, int]:
     """Plan one query. Returns (the JSON report, the result or None, the exit code)."""
     t0 = time.perf_counter()
-    grid = _load(cfg)
+    from companion.maps.io import load_map
+
+    grid = load_map(cfg.map_path, invert=cfg.invert, resolution_m=cfg.resolution_m)
     t_load = (time.perf_counter() - t0) * 1e3
     start = _cell(grid, cfg.start_px, cfg.start_m, "start")
     goal = _cell(grid, cfg.goal_px, cfg.goal_m, "goal")
@@ -233,7 +229,3 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         help="roadmap file (.npz): reused when it exists and was built for this map and method, else written",
     )
     p.set_defaults(func=_cmd_plan)
-
-    from companion import cli_bench
-
-    cli_bench.add_commands(sub)

@@ -95,10 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         cfg = parse_args(argv)
         return run(cfg)
-    except _ArgError as exc:
-        print(f"vehicle_sim: error: {exc}", file=sys.stderr)
-        return 2
-    except ConfigError as exc:
+    except (_ArgError, ConfigError) as exc:
         print(f"vehicle_sim: error: {exc}", file=sys.stderr)
         return 2
     except LinkError as exc:

@@ -114,7 +114,7 @@ def roadmap_from_vertices(
         t = time.perf_counter()
         vertices_rc, edges, report = repair_roadmap(grid.free, regions[0], vertices_rc, edges)
         timings["repair"] = _lap(t)
-    roadmap = Roadmap(
+    return Roadmap(
         grid,
         vertices_rc,
         edges,
@@ -123,9 +123,8 @@ def roadmap_from_vertices(
         timings_ms=timings,
         repair_report=report,
         region_labels=regions,
+        obstacles=obstacles,
     )
-    roadmap.obstacles = obstacles
-    return roadmap
 
 
 def _lap(t0: float) -> float:

@@ -24,6 +24,7 @@ from scipy.spatial import cKDTree
 from companion.errors import InputError, MapFormatError, NoPathError
 from companion.maps.grid import OccupancyGrid
 from companion.roadmap.collision import segment_collides, segments_collide
+from companion.roadmap.components import component_ids
 
 __all__ = ["Roadmap", "RoadmapPath", "knn_edges", "free_regions", "check_query", "DEFAULT_K"]
 
@@ -119,6 +120,7 @@ class Roadmap:
         timings_ms: dict[str, float] | None = None,
         repair_report: dict[str, int] | None = None,
         region_labels: tuple[np.ndarray, int] | None = None,
+        obstacles: list | None = None,
     ) -> None:
         self.grid = grid
         self.vertices_rc = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
@@ -127,7 +129,7 @@ class Roadmap:
         self.skeleton = skeleton
         self.timings_ms = dict(timings_ms or {})
         self.repair_report = dict(repair_report or {})
-        self.obstacles: list | None = None  # shapely polygons (image frame) when built with polygons=True
+        self.obstacles = obstacles  # shapely polygons (image frame) when built with polygons=True
         self._occupied = grid.occupied
         self._labels, self.region_count = free_regions(grid.free) if region_labels is None else region_labels
         self.vertex_region = (
@@ -162,13 +164,8 @@ class Roadmap:
         return int(len(self.edges))
 
     def component_labels(self) -> np.ndarray:
-        """Connected component of each vertex, int (V,)."""
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
-
-        n = self.vertex_count
-        m = coo_matrix((np.ones(len(self.edges)), (self.edges[:, 0], self.edges[:, 1])), shape=(n, n))
-        return connected_components(m, directed=False)[1]
+        """A component id per vertex, int (V,): equal ids = connected."""
+        return component_ids(self.vertex_count, self.edges)
 
     # ----------------------------------------------------------------------------------------------
     def query(self, start_rc: tuple[int, int], goal_rc: tuple[int, int]) -> RoadmapPath:
@@ -185,7 +182,7 @@ class Roadmap:
         s, g = check_query(self.grid, self._labels, start_rc, goal_rc)
         rs = rg = int(self._labels[s])
         if s == g:
-            return RoadmapPath(np.array([s], dtype=float), 0.0, (), {"query": _ms(t0)})
+            return RoadmapPath(np.array([s], dtype=float), 0.0, (), {"connect": _ms(t0), "search": 0.0})
         s_v, s_lead = self._join(s, rs, "start")
         g_v, g_lead = self._join(g, rg, "goal")
         t1 = time.perf_counter()

@@ -17,57 +17,12 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from companion.roadmap.collision import segments_collide
+from companion.roadmap.components import UnionFind, component_ids
 
 __all__ = ["repair_roadmap"]
 
 _CANDIDATES_PER_VERTEX = 8
 _NEIGHBOURS_8 = ((-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1))
-
-
-class _UnionFind:
-    def __init__(self, n: int) -> None:
-        self.parent = list(range(n))
-
-    def find(self, a: int) -> int:
-        parent = self.parent
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        return a
-
-    def union(self, a: int, b: int) -> bool:
-        ra, rb = self.find(a), self.find(b)
-        if ra == rb:
-            return False
-        self.parent[rb] = ra
-        return True
-
-
-def _components(n: int, edges: np.ndarray) -> np.ndarray:
-    """A component id per vertex (equal ids = connected). Small graphs (a 64² map's few hundred edges) go
-    through a plain union-find, five times faster than scipy's set-up; large ones through scipy."""
-    if len(edges) > 4096:
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
-
-        m = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
-        return connected_components(m, directed=False)[1]
-    parent = list(range(n))
-    for a, b in edges.tolist():
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        while parent[b] != b:
-            parent[b] = parent[parent[b]]
-            b = parent[b]
-        if a != b:
-            parent[b] = a
-    roots = np.asarray(parent, dtype=np.int64)
-    while True:  # pointer jumping until every vertex points at its root
-        jumped = roots[roots]
-        if np.array_equal(jumped, roots):
-            return roots
-        roots = jumped
 
 
 def repair_roadmap(
@@ -104,7 +59,7 @@ def repair_roadmap(
         v_arr = np.concatenate([v_arr, best])
         region_of = labels[v_arr[:, 0], v_arr[:, 1]]
         report["seeded_regions"] = int(missing.size)
-    comp = _components(len(v_arr), e_arr)
+    comp = component_ids(len(v_arr), e_arr)
     # Regions whose vertices span several components.
     pairs = np.unique(region_of.astype(np.int64) * (len(v_arr) + 1) + comp)
     regions, per_region = np.unique(pairs // (len(v_arr) + 1), return_counts=True)
@@ -112,7 +67,7 @@ def repair_roadmap(
     if broken.size == 0:
         return v_arr, e_arr, report
     verts = [(int(r), int(c)) for r, c in v_arr.tolist()]
-    uf = _UnionFind(len(v_arr))
+    uf = UnionFind(len(v_arr))
     for a, b in e_arr.tolist():
         uf.union(a, b)
     new_edges: list[tuple[int, int]] = []

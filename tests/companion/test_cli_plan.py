@@ -158,21 +158,8 @@ def test_bench_plan_writes_csv(tmp_path, capsys):
     cv2.imwrite(str(maps / "a.png"), ROOM * 255)
     cv2.imwrite(str(maps / "b.png"), np.pad(ROOM, 2, constant_values=1) * 255)
     out = tmp_path / "r.csv"
-    code, stdout, _ = _run(
-        [
-            "bench",
-            "plan",
-            "--maps",
-            str(maps),
-            "--methods",
-            "zhang-suen,astar",
-            "--queries",
-            "5",
-            "--out",
-            str(out),
-        ],
-        capsys,
-    )
+    argv = f"bench plan --maps {maps} --methods zhang-suen,astar --queries 5 --out {out}".split()
+    code, stdout, _ = _run(argv, capsys)
     assert code == 0 and out.exists()
     lines = out.read_text().strip().splitlines()
     assert len(lines) == 1 + 2 * 2 * 5
@@ -182,21 +169,8 @@ def test_bench_plan_writes_csv(tmp_path, capsys):
 def test_bench_plan_movingai_scen(capsys, tmp_path):
     data = SHARED_DATA / "movingai"
     out = tmp_path / "scen.csv"
-    code, _, _ = _run(
-        [
-            "bench",
-            "plan",
-            "--maps",
-            str(data),
-            "--scen",
-            str(data / "random-32-32-10-random-1.scen"),
-            "--methods",
-            "astar",
-            "--out",
-            str(out),
-        ],
-        capsys,
-    )
+    scen = data / "random-32-32-10-random-1.scen"
+    code, _, _ = _run(f"bench plan --maps {data} --scen {scen} --methods astar --out {out}".split(), capsys)
     assert code == 0
     import csv
 

@@ -83,11 +83,7 @@ def test_opencv_thinning_is_a_different_zhang_suen():
 
 @pytest.mark.parametrize("name", [n for n in skeletonizer_names()])
 def test_every_skeletonizer_keeps_the_protocol(name):
-    try:
-        sk = get_skeletonizer(name)
-    except InputError as exc:  # a learned model may be absent from a checkout; it says so
-        assert "model" in str(exc)
-        return
+    sk = get_skeletonizer(name)  # the learned model ships in the package, so every entry must build
     maps, _ = generate_dungeons(10, seed=2)
     for m in maps:
         free = m == 0
