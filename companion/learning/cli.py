@@ -38,7 +38,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     tr = sub.add_parser("train", help="train SkelUnet (configs/skelunet.toml)")
     tr.add_argument("--config", type=Path, required=True, help="TOML config, e.g. configs/skelunet.toml")
     tr.add_argument("--grid-search", action="store_true", help="the paper's grid: losses × optimizers × lrs")
-    tr.add_argument("--arch", help="override train.arch (skelunet-paper | skelunet-s2d)")
+    tr.add_argument("--arch", help="override train.arch (skelunet-paper | skelunet-fast)")
     tr.add_argument("--epochs", type=int, help="override train.epochs (on resume: the new total)")
     tr.add_argument("--out-dir", help="override train.out_dir")
     tr.add_argument("--max-wall-s", type=float, help="override train.max_wall_s (seconds, 0 = no limit)")

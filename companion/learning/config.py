@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass, fields, replace
+from dataclasses import MISSING, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -26,8 +26,9 @@ DEVICES = ("auto", "cpu", "cuda")
 
 def _check_keys(section: str, table: dict[str, Any], cls: type) -> None:
     names = {f.name for f in fields(cls)}
+    required = {f.name for f in fields(cls) if f.default is MISSING}
     unknown = sorted(set(table) - names)
-    missing = sorted(names - set(table))
+    missing = sorted(required - set(table))
     if unknown:
         raise InputError(f"[{section}]: unknown keys {unknown}")
     if missing:
@@ -51,7 +52,11 @@ class DatasetConfig:
 class TrainConfig:
     """One training run. ``loss``: mse | bce | ws (the paper's three); ``pos_weight`` scales the BCE term of
     skeleton cells (1.0 = plain BCE); ``ws_c1`` the WS constant. The learning rate follows a cosine from
-    ``lr`` to ``lr_final`` over ``epochs`` (``lr_final == lr``: constant, as in the paper)."""
+    ``lr`` to ``lr_final`` over ``epochs`` (``lr_final == lr``: constant, as in the paper).
+
+    Optional: ``init_from``, a checkpoint whose weights start a new run (fresh optimizer and schedule);
+    ``teacher``, an exported SkelUnet ONNX graph whose probabilities are mixed into the targets
+    (knowledge distillation): target = (1 − ``teacher_weight``)·Zhang-Suen + ``teacher_weight``·teacher."""
 
     arch: str
     seed: int
@@ -69,8 +74,17 @@ class TrainConfig:
     out_dir: str
     eval_every_epochs: int
     max_wall_s: float
+    init_from: str = ""
+    teacher: str = ""
+    teacher_weight: float = 0.5
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.teacher_weight <= 1.0:
+            raise InputError(f"train.teacher_weight must lie in [0, 1], got {self.teacher_weight}")
+        for name in ("init_from", "teacher"):
+            path = getattr(self, name)
+            if path and not Path(path).is_file():
+                raise InputError(f"train.{name}: no such file {path}")
         if self.loss not in LOSSES:
             raise InputError(f"train.loss must be one of {LOSSES}, got {self.loss!r}")
         if self.optimizer not in OPTIMIZERS:

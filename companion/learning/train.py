@@ -123,6 +123,16 @@ def predict_prob(
     return out
 
 
+def teacher_probabilities(path: Path, maps: np.ndarray, *, batch_size: int = 500) -> np.ndarray:
+    """A teacher graph's skeleton probabilities float32 (N, H, W) for uint8 maps (N, H, W), 1 = obstacle."""
+    from companion.skeleton.inference import OnnxSkelUnet
+
+    runner = OnnxSkelUnet(path, threads=1)
+    return np.concatenate(
+        [runner.probability_batch(maps[i : i + batch_size]) for i in range(0, len(maps), batch_size)]
+    )
+
+
 class TrainResult(dict):
     """Summary of a run: best epoch, best validation F1, epochs run, wall time, paths."""
 
@@ -182,6 +192,10 @@ def train(
 
     maps = torch.from_numpy(pad_maps(data.train_maps, arch))[:, None]
     targets = torch.from_numpy(np.ascontiguousarray(data.train_targets))[:, None]
+    if cfg.teacher:
+        soft = teacher_probabilities(Path(cfg.teacher), data.train_maps)
+        mixed = (1.0 - cfg.teacher_weight) * data.train_targets + cfg.teacher_weight * soft
+        targets = torch.from_numpy(mixed.astype(np.float16))[:, None]
     h, w = data.train_targets.shape[1:]
     if device.type == "cuda":
         maps, targets = maps.to(device), targets.to(device)
@@ -203,6 +217,13 @@ def train(
         gen.set_state(ck["generator"])
         start_epoch, best_f1, best_epoch = ck["epoch"], ck["best_f1"], ck["best_epoch"]
         wall_before, history = ck["wall_s"], ck["history"]
+    elif cfg.init_from:
+        from companion.learning.export import load_trained
+
+        init_model, init_arch, _ = load_trained(Path(cfg.init_from))
+        if init_arch.name != arch.name:
+            raise InputError(f"{cfg.init_from} holds {init_arch.name}, config asks for {arch.name}")
+        model.load_state_dict(init_model.state_dict())
 
     t0 = time.perf_counter()
     epoch = start_epoch

@@ -75,6 +75,8 @@ class OnnxSkelUnet:
         h, w = obstacle.shape[-2:]
         bh, ah = self.arch.padding_for(h)
         bw, aw = self.arch.padding_for(w)
+        if bh == ah == bw == aw == 0:
+            return obstacle, h, w
         pad = [(0, 0)] * (obstacle.ndim - 2) + [(bh, ah), (bw, aw)]
         return np.pad(obstacle, pad, constant_values=1.0), h, w
 
@@ -85,6 +87,8 @@ class OnnxSkelUnet:
             raise InputError(f"maps must have shape (N, H, W) with N, H, W >= 1, got {obstacle.shape}")
         x, h, w = self._pad(obstacle.astype(np.float32, copy=False))
         y = self.session.run([OUTPUT_NAME], {INPUT_NAME: x[:, None]})[0]
+        if y.shape[2:] == (h, w):
+            return y[:, 0]
         return np.ascontiguousarray(y[:, 0, :h, :w])
 
     def probability(self, free: np.ndarray) -> np.ndarray:

@@ -9,8 +9,8 @@ Because every convolution is unpadded, the network eats its own border: the map 
 Two registered architectures:
 
 - ``skelunet-paper``: the paper's, widths (2, 4, 6), decoder widths (3→4, 2→2), 1,462 parameters.
-- ``skelunet-wide``: this project's variant (:class:`SamePadUnetArch`): a four-level U-Net of
-  zero-padded convolutions on the free mask, wider and deeper (receptive field > 100 cells).
+- ``skelunet-fast``: this project's variant (:class:`FoldUnetArch`, shipped): a U-Net laid out for
+  onnxruntime's CPU kernels, folded to half resolution by its stem, 96,980 parameters (batch-1 speed).
 
 The runtime skeletonizer ``"skelunet"`` (:class:`SkelUnetSkeletonizer`) runs the shipped ONNX graph with
 onnxruntime (``companion.skeleton.inference``); torch is imported only by :func:`build_model`, for training.
@@ -33,6 +33,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "SkelUnetArch",
+    "FoldUnetArch",
     "ARCHITECTURES",
     "get_arch",
     "build_model",
@@ -166,37 +167,38 @@ class SkelUnetArch:
 
 
 @dataclass(frozen=True)
-class SamePadUnetArch:
-    """This project's larger variant: a U-Net of zero-padded 3×3 convolutions on the free mask.
+class FoldUnetArch:
+    """A U-Net laid out for onnxruntime's CPU kernels (batch-1 speed), on the free mask.
 
-    Inside the graph the input becomes the free mask (1 = free), so the zero padding of every
-    convolution *is* obstacle padding (what scikit-image's Zhang-Suen assumes outside the image): no
-    border is eaten and no 20-cell pad is needed, which makes it ~2.6× cheaper per layer than the paper's
-    layout on a 64² map. ``widths``: channels per level (two convs each, 2×2 max-pool between levels,
-    2×2 stride-2 transposed convs and concatenated skips on the way up; ``bottleneck_convs`` extra
-    convs at the deepest level). ``factor`` > 1 folds the map with ``space_to_depth`` first (cheaper,
-    but the convolutions then lose pixel-level translation equivariance and learn far slower).
-    A side only has to be a multiple of factor·2^(levels−1) (obstacle added bottom/right).
+    A 4×4 stride-2 stem folds the map to half resolution (it sees every cell, nothing is dropped);
+    every later level halves again with a stride-2 3×3 convolution. On the way up each level adds a
+    1×1-projected, nearest-upsampled coarser level to its skip (an add, not a concat, so the tensors stay
+    in onnxruntime's blocked layout) and applies one 3×3 convolution. A 1×1 head gives the four cells of
+    each 2×2 block (depth-to-space). All convolutions are zero-padded on the free mask, so padding is
+    obstacle, as Zhang-Suen assumes outside the image. ``widths`` should be multiples of 16 (AVX-512
+    block size): smaller ones cost as much. ``convs``: 3×3 convolutions per level on the way down (level 0
+    gets the stem plus ``convs[0]``; level i > 0 gets ``convs[i]`` >= 1, the first with stride 2).
+    A side only has to be a multiple of 2^levels (obstacle added bottom/right).
     """
 
     name: str
     widths: tuple[int, ...]
-    factor: int = 1
-    bottleneck_convs: int = 0
+    convs: tuple[int, ...]
+    top_convs: int = 1  # 3×3 convolutions at level 0 on the way up (1 at the other levels)
     head_hidden: int = 0  # hidden 1×1 layer of the head (0: a linear 1×1 head)
+    top_dilated: bool = False  # level-0 up convs dilated 1, 2, 4, … (wider context at the same cost)
 
     def __post_init__(self) -> None:
-        if len(self.widths) < 2 or any(int(v) < 1 for v in self.widths):
-            raise ValueError(f"widths needs >= 2 levels of >= 1 channel, got {self.widths}")
-        if self.factor < 1 or self.bottleneck_convs < 0 or self.head_hidden < 0:
-            raise ValueError(
-                f"need factor >= 1, bottleneck_convs >= 0, head_hidden >= 0, got "
-                f"{self.factor}, {self.bottleneck_convs}, {self.head_hidden}"
-            )
+        if self.top_convs < 1 or self.head_hidden < 0:
+            raise ValueError(f"top_convs >= 1, head_hidden >= 0, got {self.top_convs}, {self.head_hidden}")
+        if len(self.widths) < 2 or len(self.convs) != len(self.widths) or min(self.widths) < 1:
+            raise ValueError(f"need >= 2 levels, one conv count per level, got {self.widths}, {self.convs}")
+        if self.convs[0] < 0 or any(c < 1 for c in self.convs[1:]):
+            raise ValueError(f"convs: level 0 >= 0, later levels >= 1, got {self.convs}")
 
     @property
     def multiple_px(self) -> int:
-        return self.factor * 2 ** (len(self.widths) - 1)
+        return 2 ** len(self.widths)
 
     def padding_for(self, size_px: int) -> tuple[int, int]:
         """(before, after) obstacle padding: none before, up to the next multiple of ``multiple_px`` after."""
@@ -206,31 +208,33 @@ class SamePadUnetArch:
 
     @property
     def n_parameters(self) -> int:
-        w = self.widths
-        f2 = self.factor * self.factor
-        skip0 = f2 if self.factor > 1 else 0
+        w, c = self.widths, self.convs
 
         def conv(cin: int, cout: int, k: int = 3) -> int:
             return cin * cout * k * k + cout
 
-        n = conv(f2, w[0]) + conv(w[0], w[0])
+        n = conv(1, w[0], 4) + c[0] * conv(w[0], w[0])
         for i in range(1, len(w)):
-            n += conv(w[i - 1], w[i]) + conv(w[i], w[i])
-        n += self.bottleneck_convs * conv(w[-1], w[-1])
+            n += conv(w[i - 1], w[i]) + (c[i] - 1) * conv(w[i], w[i])
         for i in range(len(w) - 1):
-            n += conv(w[i + 1], w[i], 2) + conv(2 * w[i] + (skip0 if i == 0 else 0), w[i]) + conv(w[i], w[i])
+            n += conv(w[i + 1], w[i], 1) + (self.top_convs if i == 0 else 1) * conv(w[i], w[i])
         if self.head_hidden:
-            n += conv(w[0], self.head_hidden, 1) + conv(self.head_hidden, f2, 1)
-        else:
-            n += conv(w[0], f2, 1)
-        return n
+            return n + conv(w[0], self.head_hidden, 1) + conv(self.head_hidden, 4, 1)
+        return n + conv(w[0], 4, 1)
 
 
-Arch = SkelUnetArch | SamePadUnetArch
+Arch = SkelUnetArch | FoldUnetArch
 
 ARCHITECTURES: dict[str, Arch] = {
     "skelunet-paper": SkelUnetArch(name="skelunet-paper", enc=(2, 4, 6), up=(3, 2), dec=(4, 2)),
-    "skelunet-wide": SamePadUnetArch(name="skelunet-wide", widths=(8, 16, 24, 32)),
+    "skelunet-fast": FoldUnetArch(
+        name="skelunet-fast",
+        widths=(16, 16, 32, 64),
+        convs=(0, 2, 2, 2),
+        top_convs=3,
+        head_hidden=64,
+        top_dilated=True,
+    ),
 }
 
 
@@ -267,8 +271,8 @@ def build_model(arch: Arch) -> torch.nn.Module:
     ``arch.padding_for``; output logits (N, 1, H', W') with H' = H + after - before … i.e. the map's cells
     (plus the ``after`` pad, which the caller crops). The sigmoid is applied outside (loss / export).
     """
-    if isinstance(arch, SamePadUnetArch):
-        model = _build_same(arch)
+    if isinstance(arch, FoldUnetArch):
+        model = _build_fold(arch)
     else:
         model = _build_valid(arch)
     he_init(model)
@@ -284,59 +288,57 @@ def _conv_block(cin: int, cout: int, n: int, padding: int) -> torch.nn.Sequentia
     return nn.Sequential(*layers)
 
 
-def _build_same(arch: SamePadUnetArch) -> torch.nn.Module:
-    import torch
+def _build_fold(arch: FoldUnetArch) -> torch.nn.Module:
     from torch import nn
     from torch.nn import functional as F
 
-    w = arch.widths
-    f = arch.factor
-    f2 = f * f
-    skip0 = f2 if f > 1 else 0
+    w, c = arch.widths, arch.convs
 
-    class SkelUnetSame(nn.Module):
+    def conv(cin: int, cout: int, k: int = 3, stride: int = 1, dilation: int = 1) -> nn.Sequential:
+        return nn.Sequential(
+            nn.Conv2d(cin, cout, k, stride=stride, padding=dilation, dilation=dilation), nn.ReLU(inplace=True)
+        )
+
+    def top_dilation(j: int) -> int:
+        return 2**j if arch.top_dilated else 1
+
+    class SkelUnetFold(nn.Module):
         def __init__(self) -> None:
             super().__init__()
-            self.enc = nn.ModuleList(
-                _conv_block(
-                    f2 if i == 0 else w[i - 1], w[i], 2 + (arch.bottleneck_convs if i == len(w) - 1 else 0), 1
-                )
-                for i in range(len(w))
-            )
-            self.pool = nn.MaxPool2d(2)
+            self.down = nn.ModuleList()
+            for i in range(len(w)):
+                first = conv(1, w[0], 4, 2) if i == 0 else conv(w[i - 1], w[i], 3, 2)
+                rest = [conv(w[i], w[i]) for _ in range(c[i] if i == 0 else c[i] - 1)]
+                self.down.append(nn.Sequential(first, *rest))
+            self.proj = nn.ModuleList(nn.Conv2d(w[i + 1], w[i], 1) for i in range(len(w) - 1))
             self.up = nn.ModuleList(
-                nn.ConvTranspose2d(w[i + 1], w[i], 2, stride=2) for i in range(len(w) - 1)
-            )
-            self.dec = nn.ModuleList(
-                _conv_block(2 * w[i] + (skip0 if i == 0 else 0), w[i], 2, 1) for i in range(len(w) - 1)
-            )
-            if arch.head_hidden:
-                self.head: nn.Module = nn.Sequential(
-                    nn.Conv2d(w[0], arch.head_hidden, 1),
-                    nn.ReLU(inplace=True),
-                    nn.Conv2d(arch.head_hidden, f2, 1),
+                nn.Sequential(
+                    *(
+                        [conv(w[0], w[0], dilation=top_dilation(j)) for j in range(arch.top_convs)]
+                        if i == 0
+                        else [conv(w[i], w[i])]
+                    )
                 )
-            else:
-                self.head = nn.Conv2d(w[0], f2, 1)
+                for i in range(len(w) - 1)
+            )
+            hh = arch.head_hidden
+            self.head: nn.Module = (
+                nn.Sequential(nn.Conv2d(w[0], hh, 1), nn.ReLU(inplace=True), nn.Conv2d(hh, 4, 1))
+                if hh
+                else nn.Conv2d(w[0], 4, 1)
+            )
 
         def forward(self, x: torch.Tensor) -> torch.Tensor:
-            x0 = 1.0 - x  # free mask: zero padding = obstacle
-            if f > 1:
-                x0 = F.pixel_unshuffle(x0, f)
+            y = 1.0 - x  # free mask: zero padding = obstacle
             skips = []
-            y = x0
-            for i, enc in enumerate(self.enc):
-                y = enc(y if i == 0 else self.pool(y))
+            for down in self.down:
+                y = down(y)
                 skips.append(y)
             for i in reversed(range(len(self.up))):
-                parts = [self.up[i](y), skips[i]]
-                if i == 0 and f > 1:
-                    parts.append(x0)
-                y = self.dec[i](torch.cat(parts, dim=1))
-            y = self.head(y)
-            return F.pixel_shuffle(y, f) if f > 1 else y
+                y = self.up[i](F.interpolate(self.proj[i](y), scale_factor=2.0, mode="nearest") + skips[i])
+            return F.pixel_shuffle(self.head(y), 2)
 
-    return SkelUnetSame()
+    return SkelUnetFold()
 
 
 def _build_valid(arch: SkelUnetArch) -> torch.nn.Module:

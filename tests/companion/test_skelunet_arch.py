@@ -82,7 +82,7 @@ def test_fully_convolutional_any_size(name: str, size: tuple[int, int]) -> None:
 
 def test_he_initialisation() -> None:
     torch.manual_seed(0)
-    model = build_model(ARCHITECTURES["skelunet-wide"])
+    model = build_model(ARCHITECTURES["skelunet-fast"])
     conv = [m for m in model.modules() if isinstance(m, torch.nn.Conv2d) and m.weight.numel() > 500][0]
     fan_in = conv.weight[0].numel()
     assert float(conv.weight.detach().std()) == pytest.approx(np.sqrt(2.0 / fan_in), rel=0.15)
@@ -94,12 +94,24 @@ def test_unknown_arch() -> None:
         get_arch("skelunet-huge")
 
 
-def test_space_to_depth_option() -> None:
-    from companion.skeleton.skelunet import SamePadUnetArch
+def test_fold_arch_counts_and_sizes() -> None:
+    from companion.skeleton.skelunet import FoldUnetArch
 
-    arch = SamePadUnetArch(name="s2d", widths=(16, 32, 48), factor=4, bottleneck_convs=2, head_hidden=64)
+    arch = FoldUnetArch(
+        name="fold",
+        widths=(16, 16, 32, 64),
+        convs=(0, 2, 2, 2),
+        top_convs=3,
+        head_hidden=64,
+        top_dilated=True,
+    )
     model = build_model(arch).eval()
     assert count_parameters(model) == arch.n_parameters
     assert arch.padding_for(61) == (0, 3)
+    assert arch.padding_for(64) == (0, 0)
     with torch.no_grad():
         assert model(torch.ones(1, 1, 64, 80)).shape == (1, 1, 64, 80)
+    dilations = sorted({m.dilation[0] for m in model.modules() if isinstance(m, torch.nn.Conv2d)})
+    assert dilations == [1, 2, 4]
+    with pytest.raises(ValueError):
+        FoldUnetArch(name="bad", widths=(16, 16), convs=(0, 0))

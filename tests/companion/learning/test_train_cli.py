@@ -20,9 +20,9 @@ def _tiny_config(tmp_path: Path) -> Path:
     text = CONFIG.read_text()
     for old, new in (
         ('dir_path = "runs/data/s2026"', f'dir_path = "{tmp_path / "ds"}"'),
-        ('arch = "skelunet-wide"', 'arch = "skelunet-paper"'),
-        ("epochs = 52", "epochs = 1"),
-        ('out_dir = "runs/train/wide"', f'out_dir = "{tmp_path / "run"}"'),
+        ('arch = "skelunet-fast"', 'arch = "skelunet-paper"'),
+        ("epochs = 122", "epochs = 1"),
+        ('out_dir = "runs/train/fast"', f'out_dir = "{tmp_path / "run"}"'),
         ('out_dir = "runs/grid"', f'out_dir = "{tmp_path / "grid"}"'),
         ('losses = ["mse", "bce", "ws"]', 'losses = ["ws"]'),
         ('optimizers = ["adam", "sgd"]', 'optimizers = ["sgd"]'),
@@ -55,3 +55,49 @@ def test_grid_search(tmp_path: Path) -> None:
     with open(tmp_path / "grid" / "grid.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert [(r["loss"], r["optimizer"], float(r["lr"])) for r in rows] == [("ws", "sgd", 1e-3)]
+
+
+def test_init_from_and_teacher(tmp_path: Path) -> None:
+    """A second run starts from the first run's weights and distils from its exported graph."""
+    import numpy as np
+    import torch
+
+    from companion.learning.config import load_config
+    from companion.learning.dataset import load_dataset
+    from companion.learning.export import export_onnx, load_trained
+    from companion.learning.train import teacher_probabilities, train
+    from companion.skeleton.inference import OnnxSkelUnet
+
+    cfg = load_config(_tiny_config(tmp_path))
+    assert main(["train", "--config", str(tmp_path / "tiny.toml")]) == 0
+    first, arch, _ = load_trained(tmp_path / "run" / "best.pt")
+    teacher = export_onnx(first, arch, tmp_path / "teacher.onnx")
+    data = load_dataset(tmp_path / "ds")
+    soft = teacher_probabilities(teacher, data.train_maps, batch_size=7)
+    expected = OnnxSkelUnet(teacher).probability_batch(data.train_maps)
+    assert soft.shape == data.train_targets.shape and np.allclose(soft, expected)
+
+    frozen = cfg.with_train(
+        out_dir=str(tmp_path / "second"),
+        init_from=str(tmp_path / "run" / "best.pt"),
+        teacher=str(teacher),
+        teacher_weight=0.5,
+        lr=1e-12,
+        lr_final=1e-12,
+    ).train
+    train(frozen, data, progress=False)
+    second, _, ck = load_trained(tmp_path / "second" / "best.pt")
+    assert ck["config"]["teacher"] == str(teacher)
+    for a, b in zip(first.state_dict().values(), second.state_dict().values(), strict=True):
+        assert torch.allclose(a, b, atol=1e-6)  # lr ~0: the run kept the weights it started from
+
+
+def test_init_from_and_teacher_are_checked(tmp_path: Path) -> None:
+    from companion.errors import InputError
+    from companion.learning.config import load_config
+
+    cfg = load_config(_tiny_config(tmp_path))
+    with pytest.raises(InputError, match="train.teacher: no such file"):
+        cfg.with_train(teacher=str(tmp_path / "none.onnx"))
+    with pytest.raises(InputError, match="teacher_weight"):
+        cfg.with_train(teacher_weight=1.5)

@@ -76,7 +76,7 @@ def test_export_matches_torch(tmp_path: Path) -> None:
 
     seed_everything(1)
     maps, _ = generate_dungeons(4, seed=3)
-    for name in ("skelunet-paper", "skelunet-wide"):
+    for name in sorted(ARCHITECTURES):
         arch = ARCHITECTURES[name]
         model = build_model(arch).eval()
         path = export_onnx(model, arch, tmp_path / f"{name}.onnx")
