@@ -121,8 +121,8 @@ def join_fragments(
     In each free region with several 8-connected skeleton pieces, pieces of fewer than
     ``min_fragment_px`` cells are dropped (speckle), and the rest are joined by a minimum spanning tree
     of cheapest 8-connected paths through free cells, a cell costing 1 − prob (so the joins follow the
-    model's own sub-threshold ridge): one multi-source front propagation (``skimage.graph.MCP_Connect``)
-    finds, for every pair of pieces whose fronts meet, their cheapest link. A free region without any
+    model's own sub-threshold ridge): one multi-source Dijkstra (scipy) finds, for every pair of pieces
+    whose fronts meet, their cheapest link. A free region without any
     skeleton cell gets its most probable cell (Zhang-Suen never deletes a region entirely). Maps whose
     regions each hold one piece (nearly all) cost two labelling passes.
     """
