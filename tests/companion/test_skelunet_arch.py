@@ -97,17 +97,11 @@ def test_unknown_arch() -> None:
 def test_fold_arch_counts_and_sizes() -> None:
     from companion.skeleton.skelunet import FoldUnetArch
 
-    arch = FoldUnetArch(
-        name="fold",
-        widths=(16, 16, 32, 64),
-        convs=(0, 2, 2, 2),
-        top_convs=3,
-        head_hidden=64,
-        top_dilated=True,
-    )
+    # Not the registered one (the parametrized tests cover that): a linear head, a level-0 down conv.
+    arch = FoldUnetArch(name="fold", widths=(16, 32, 32), convs=(1, 1, 2), top_convs=3, top_dilated=True)
     model = build_model(arch).eval()
     assert count_parameters(model) == arch.n_parameters
-    assert arch.padding_for(61) == (0, 3)
+    assert arch.padding_for(61) == (0, 3)  # multiple of 2^3 = 8
     assert arch.padding_for(64) == (0, 0)
     with torch.no_grad():
         assert model(torch.ones(1, 1, 64, 80)).shape == (1, 1, 64, 80)
