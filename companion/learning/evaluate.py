@@ -88,18 +88,15 @@ class _FixedSkeleton:
 
 
 def _probabilities(runner: Any, frees: list[np.ndarray]) -> list[np.ndarray]:
-    """Model probabilities per map; maps of one shape run as one batch (chunks of 256)."""
+    """Model probabilities per map; maps of one shape run as one batch."""
     out: list[np.ndarray | None] = [None] * len(frees)
     by_shape: dict[tuple[int, int], list[int]] = {}
     for i, f in enumerate(frees):
         by_shape.setdefault(f.shape, []).append(i)
     for idx in by_shape.values():
-        for j in range(0, len(idx), 256):
-            chunk = idx[j : j + 256]
-            obstacle = np.stack([~frees[i] for i in chunk]).astype(np.float32)
-            prob = runner.probability_batch(obstacle)
-            for i, p in zip(chunk, prob, strict=True):
-                out[i] = p * frees[i]
+        prob = runner.probability_batch(np.stack([~frees[i] for i in idx]).astype(np.float32))
+        for i, p in zip(idx, prob, strict=True):
+            out[i] = p * frees[i]
     return [p for p in out if p is not None]
 
 

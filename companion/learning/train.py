@@ -123,16 +123,6 @@ def predict_prob(
     return out
 
 
-def teacher_probabilities(path: Path, maps: np.ndarray, *, batch_size: int = 500) -> np.ndarray:
-    """A teacher graph's skeleton probabilities float32 (N, H, W) for uint8 maps (N, H, W), 1 = obstacle."""
-    from companion.skeleton.inference import OnnxSkelUnet
-
-    runner = OnnxSkelUnet(path, threads=1)
-    return np.concatenate(
-        [runner.probability_batch(maps[i : i + batch_size]) for i in range(0, len(maps), batch_size)]
-    )
-
-
 class TrainResult(dict):
     """Summary of a run: best epoch, best validation F1, epochs run, wall time, paths."""
 
@@ -193,7 +183,9 @@ def train(
     maps = torch.from_numpy(pad_maps(data.train_maps, arch))[:, None]
     targets = torch.from_numpy(np.ascontiguousarray(data.train_targets))[:, None]
     if cfg.teacher:
-        soft = teacher_probabilities(Path(cfg.teacher), data.train_maps)
+        from companion.skeleton.inference import OnnxSkelUnet
+
+        soft = OnnxSkelUnet(Path(cfg.teacher)).probability_batch(data.train_maps)
         mixed = (1.0 - cfg.teacher_weight) * data.train_targets + cfg.teacher_weight * soft
         targets = torch.from_numpy(mixed.astype(np.float16))[:, None]
     h, w = data.train_targets.shape[1:]

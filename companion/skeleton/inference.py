@@ -80,11 +80,20 @@ class OnnxSkelUnet:
         pad = [(0, 0)] * (obstacle.ndim - 2) + [(bh, ah), (bw, aw)]
         return np.pad(obstacle, pad, constant_values=1.0), h, w
 
-    def probability_batch(self, obstacle: np.ndarray) -> np.ndarray:
-        """Probabilities float32 (N, H, W) for obstacle maps (N, H, W), 1 = obstacle (uint8/bool/float)."""
+    def probability_batch(self, obstacle: np.ndarray, *, chunk: int = 256) -> np.ndarray:
+        """Probabilities float32 (N, H, W) for obstacle maps (N, H, W), 1 = obstacle (uint8/bool/float).
+
+        Any N: the graph runs on at most ``chunk`` maps at a time, which bounds its activation memory."""
         obstacle = np.asarray(obstacle)
         if obstacle.ndim != 3 or obstacle.shape[0] == 0 or min(obstacle.shape[1:]) == 0:
             raise InputError(f"maps must have shape (N, H, W) with N, H, W >= 1, got {obstacle.shape}")
+        if len(obstacle) > chunk:
+            return np.concatenate(
+                [self._run(obstacle[i : i + chunk]) for i in range(0, len(obstacle), chunk)]
+            )
+        return self._run(obstacle)
+
+    def _run(self, obstacle: np.ndarray) -> np.ndarray:
         x, h, w = self._pad(obstacle.astype(np.float32, copy=False))
         y = self.session.run([OUTPUT_NAME], {INPUT_NAME: x[:, None]})[0]
         if y.shape[2:] == (h, w):

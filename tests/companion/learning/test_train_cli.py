@@ -58,14 +58,15 @@ def test_grid_search(tmp_path: Path) -> None:
 
 
 def test_init_from_and_teacher(tmp_path: Path) -> None:
-    """A second run starts from the first run's weights and distils from its exported graph."""
+    """A second run starts from the first run's weights and trains on targets mixed with a teacher's."""
     import numpy as np
     import torch
+    from torch.nn import functional as F
 
     from companion.learning.config import load_config
     from companion.learning.dataset import load_dataset
     from companion.learning.export import export_onnx, load_trained
-    from companion.learning.train import teacher_probabilities, train
+    from companion.learning.train import pad_maps, train
     from companion.skeleton.inference import OnnxSkelUnet
 
     cfg = load_config(_tiny_config(tmp_path))
@@ -73,15 +74,15 @@ def test_init_from_and_teacher(tmp_path: Path) -> None:
     first, arch, _ = load_trained(tmp_path / "run" / "best.pt")
     teacher = export_onnx(first, arch, tmp_path / "teacher.onnx")
     data = load_dataset(tmp_path / "ds")
-    soft = teacher_probabilities(teacher, data.train_maps, batch_size=7)
-    expected = OnnxSkelUnet(teacher).probability_batch(data.train_maps)
-    assert soft.shape == data.train_targets.shape and np.allclose(soft, expected)
+    runner = OnnxSkelUnet(teacher)
+    soft = runner.probability_batch(data.train_maps)
+    assert np.allclose(runner.probability_batch(data.train_maps, chunk=7), soft)  # chunked = one batch
 
     frozen = cfg.with_train(
         out_dir=str(tmp_path / "second"),
         init_from=str(tmp_path / "run" / "best.pt"),
         teacher=str(teacher),
-        teacher_weight=0.5,
+        teacher_weight=0.75,
         lr=1e-12,
         lr_final=1e-12,
     ).train
@@ -90,6 +91,23 @@ def test_init_from_and_teacher(tmp_path: Path) -> None:
     assert ck["config"]["teacher"] == str(teacher)
     for a, b in zip(first.state_dict().values(), second.state_dict().values(), strict=True):
         assert torch.allclose(a, b, atol=1e-6)  # lr ~0: the run kept the weights it started from
+    # With the weights fixed, the epoch's training loss is the loss against the mixed targets.
+    mixed = torch.from_numpy(0.25 * data.train_targets + 0.75 * soft)[:, None]
+    with torch.no_grad():
+        logits = first(torch.from_numpy(pad_maps(data.train_maps, arch))[:, None].float())
+    h, w = data.train_targets.shape[1:]
+    expected = F.binary_cross_entropy_with_logits(
+        logits[..., :h, :w], mixed, pos_weight=torch.tensor([frozen.pos_weight])
+    )
+    with open(tmp_path / "second" / "curve.csv") as fh:
+        loss = float(next(csv.DictReader(fh))["train_loss"])
+    hard = F.binary_cross_entropy_with_logits(
+        logits[..., :h, :w],
+        torch.from_numpy(data.train_targets)[:, None].float(),
+        pos_weight=torch.tensor([frozen.pos_weight]),
+    )
+    assert loss == pytest.approx(float(expected), rel=2e-3)
+    assert abs(float(hard) - float(expected)) > 10 * 2e-3 * float(expected)  # the mix is not a no-op
 
 
 def test_init_from_and_teacher_are_checked(tmp_path: Path) -> None:
