@@ -5,10 +5,10 @@ keep the paper's scale (0.125 m/cell, rooms of 16–30 cells, corridors 7–13),
 they are mosaics of (size/64)² independent 64² dungeons, whose free space joins across the tile seams; each
 cell is the median wall time of one call on one map,
 in milliseconds, and the ratio columns divide a peer's time by SkelUnet's (> 1: the learned skeleton is
-faster). "SkelUnet" is the network alone (padding, graph run, crop, on one onnxruntime thread); "SkelUnet
-skeleton" is the whole runtime skeletonizer (threshold + ``join_fragments``). The last column is the F1 of
-the SkelUnet skeleton against scikit-image's on those maps. Prints a Markdown table; ``--out`` also
-writes it to a file.
+faster). "SkelUnet" is the network alone (padding, input planes, graph run, crop, on one onnxruntime
+thread); "SkelUnet skeleton" is the whole runtime skeletonizer (threshold + ``join_fragments``). The last
+column is the F1 of the SkelUnet skeleton against scikit-image's on those maps. Prints a Markdown table;
+``--out`` also writes it to a file.
 
     python benchmarks/bench_skeleton.py [--quick] [--threads 1] [--out table.md]
 """

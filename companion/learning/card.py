@@ -42,7 +42,8 @@ def model_card_entry(
         "arch": arch.name,
         "architecture": repr(arch),
         "n_parameters": arch.n_parameters,
-        "input": "map float32 (N, 1, H', W'), 1 = obstacle, obstacle-padded per padding_for; 0.125 m/cell",
+        "input": f"map float32 (N, {len(arch.inputs)}, H', W'): planes {', '.join(arch.inputs)} of the "
+        "obstacle-padded map (companion.skeleton.features); 0.125 m/cell",
         "output": "prob float32 (N, 1, h, w): skeleton probability per cell; skeleton = prob >= 0.5",
         "target": "scikit-image skeletonize(method='zhang') of the free space",
         "dataset": {

@@ -54,7 +54,7 @@ def export_onnx(model: Any, arch: Any, out_path: Path, *, extra_meta: dict | Non
     wrapped = WithSigmoid(model.eval())
     torch.onnx.export(
         wrapped,
-        (torch.ones(1, 1, side, side),),
+        (torch.ones(1, len(arch.inputs), side, side),),
         str(out_path),
         opset_version=OPSET,
         input_names=[INPUT_NAME],

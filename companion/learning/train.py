@@ -21,11 +21,12 @@ import numpy as np
 from companion.errors import InputError, ModelError
 from companion.learning.config import TrainConfig
 from companion.learning.metrics import pixel_scores
+from companion.skeleton.features import model_input
 
 if TYPE_CHECKING:  # pragma: no cover
     import torch
 
-__all__ = ["seed_everything", "pick_device", "pad_maps", "make_loss", "predict_prob", "train", "TrainResult"]
+__all__ = ["seed_everything", "pick_device", "make_loss", "predict_prob", "train", "TrainResult"]
 
 CURVE_FIELDS = [
     "epoch",
@@ -57,14 +58,6 @@ def pick_device(name: str) -> torch.device:
     if name == "auto":
         name = "cuda" if torch.cuda.is_available() else "cpu"
     return torch.device(name)
-
-
-def pad_maps(maps: np.ndarray, arch: Any) -> np.ndarray:
-    """Obstacle-pad uint8 maps (N, H, W), 1 = obstacle, as ``arch`` needs (see ``padding_for``)."""
-    maps = np.asarray(maps, dtype=np.uint8)
-    bh, ah = arch.padding_for(maps.shape[1])
-    bw, aw = arch.padding_for(maps.shape[2])
-    return np.pad(maps, ((0, 0), (bh, ah), (bw, aw)), constant_values=1)
 
 
 def make_loss(cfg: TrainConfig, device: torch.device) -> Any:
@@ -111,13 +104,13 @@ def predict_prob(
 
     dev = torch.device("cpu") if device is None else device
     h, w = maps.shape[1:]
-    padded = torch.from_numpy(pad_maps(maps, arch))
+    inputs = model_input(maps, arch)
     out = np.empty(maps.shape, dtype=np.float32)
     was_training = model.training
     model.eval()
     with torch.inference_mode():
         for i in range(0, len(maps), batch_size):
-            x = padded[i : i + batch_size, None].to(dev, torch.float32)
+            x = torch.from_numpy(inputs[i : i + batch_size]).to(dev)
             out[i : i + batch_size] = torch.sigmoid(_crop(model(x), h, w))[:, 0].cpu().numpy()
     model.train(was_training)
     return out
@@ -180,7 +173,7 @@ def train(
     opt = _make_optimizer(cfg, model.parameters())
     loss_fn = make_loss(cfg, device)
 
-    maps = torch.from_numpy(pad_maps(data.train_maps, arch))[:, None]
+    maps = torch.from_numpy(model_input(data.train_maps, arch))
     targets = torch.from_numpy(np.ascontiguousarray(data.train_targets))[:, None]
     if cfg.teacher:
         from companion.skeleton.inference import OnnxSkelUnet

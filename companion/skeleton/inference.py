@@ -1,10 +1,10 @@
 """SkelUnet CPU fast path: the exported ONNX graph run by onnxruntime (no torch needed).
 
-The graph (written by ``companion.learning.export``) takes ``map`` float32 (N, 1, H', W'), 1 = obstacle,
-already padded with obstacle as the architecture needs, and returns ``prob`` float32 (N, 1, h, w), the
-skeleton probability of the padded map's cells (``h = H' − before − after'`` … see ``padding_for``).
-Its metadata names the architecture and the padding rule, so :class:`OnnxSkelUnet` can take a free mask
-of any size at 0.125 m/cell: it pads, runs, and crops back to the map's own size.
+The graph (written by ``companion.learning.export``) takes ``map`` float32 (N, C, H', W'), the feature
+planes of the obstacle-padded map that the architecture names (``companion.skeleton.features``), and
+returns ``prob`` float32 (N, 1, h, w), the skeleton probability of the padded map's cells (see
+``padding_for``). Its metadata names the architecture, so :class:`OnnxSkelUnet` can take a free mask
+of any size at 0.125 m/cell: it pads, computes the planes, runs, and crops back to the map's own size.
 Resampling maps of another resolution to 0.125 m/cell is the caller's job (``companion.maps.resample``).
 """
 
@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from companion.errors import InputError, ModelError
+from companion.skeleton.features import model_input
 
 __all__ = ["OnnxSkelUnet", "load_runner", "read_model_meta"]
 
@@ -71,15 +72,6 @@ class OnnxSkelUnet:
         except (KeyError, InputError) as exc:
             raise ModelError(f"{self.path}: unknown architecture in metadata: {exc}") from exc
 
-    def _pad(self, obstacle: np.ndarray) -> tuple[np.ndarray, int, int]:
-        h, w = obstacle.shape[-2:]
-        bh, ah = self.arch.padding_for(h)
-        bw, aw = self.arch.padding_for(w)
-        if bh == ah == bw == aw == 0:
-            return obstacle, h, w
-        pad = [(0, 0)] * (obstacle.ndim - 2) + [(bh, ah), (bw, aw)]
-        return np.pad(obstacle, pad, constant_values=1.0), h, w
-
     def probability_batch(self, obstacle: np.ndarray, *, chunk: int = 256) -> np.ndarray:
         """Probabilities float32 (N, H, W) for obstacle maps (N, H, W), 1 = obstacle (uint8/bool/float).
 
@@ -94,8 +86,8 @@ class OnnxSkelUnet:
         return self._run(obstacle)
 
     def _run(self, obstacle: np.ndarray) -> np.ndarray:
-        x, h, w = self._pad(obstacle.astype(np.float32, copy=False))
-        y = self.session.run([OUTPUT_NAME], {INPUT_NAME: x[:, None]})[0]
+        h, w = obstacle.shape[1:]
+        y = self.session.run([OUTPUT_NAME], {INPUT_NAME: model_input(obstacle, self.arch)})[0]
         if y.shape[2:] == (h, w):
             return y[:, 0]
         return np.ascontiguousarray(y[:, 0, :h, :w])
@@ -105,7 +97,7 @@ class OnnxSkelUnet:
         free = np.asarray(free, dtype=bool)
         if not free.any():
             raise InputError("the map has no free space")
-        return self.probability_batch((~free)[None].astype(np.float32))[0]
+        return self.probability_batch((~free)[None])[0]
 
 
 @lru_cache(maxsize=4)
@@ -122,7 +114,12 @@ def load_runner(path: Path, *, threads: int = 1) -> OnnxSkelUnet:
 
 
 def join_fragments(
-    skeleton: np.ndarray, prob: np.ndarray, free: np.ndarray, *, min_fragment_px: int = 3
+    skeleton: np.ndarray,
+    prob: np.ndarray,
+    free: np.ndarray,
+    *,
+    min_fragment_px: int = 3,
+    likely_prob: float = 0.05,
 ) -> np.ndarray:
     """Make the skeleton of every free region one piece, as Zhang-Suen's is, at the least added cost.
 
@@ -131,7 +128,9 @@ def join_fragments(
     ``min_fragment_px`` cells are dropped (speckle), and the rest are joined by a minimum spanning tree
     of cheapest 8-connected paths through free cells, a cell costing 1 − prob (so the joins follow the
     model's own sub-threshold ridge): one multi-source Dijkstra (scipy) finds, for every pair of pieces
-    whose fronts meet, their cheapest link. A free region without any
+    whose fronts meet, their cheapest link. The search first runs only on cells with prob >=
+    ``likely_prob`` (plus the skeleton), then also within 8 cells of the pieces' loose ends, and on a
+    region's every cell only where both leave it in pieces. A free region without any
     skeleton cell gets its most probable cell (Zhang-Suen never deletes a region entirely). Maps whose
     regions each hold one piece (nearly all) cost two labelling passes.
     """
@@ -164,13 +163,36 @@ def join_fragments(
     keep[0] = False
     pieces = np.bincount(comp_region[keep], minlength=n_r)
     if pieces.max(initial=0) > 1:
-        # Work only on the bounding box of the regions that need joins (they are closed in free space).
-        rows, cols = np.nonzero(np.isin(r_lab, np.flatnonzero(pieces > 1)))
-        box = (slice(rows.min(), rows.max() + 1), slice(cols.min(), cols.max() + 1))
-        sub = np.ascontiguousarray(skel[box])
-        _join_mst(sub, s_lab[box], keep, prob[box], free[box] & (pieces[r_lab[box]] > 1))
-        skel[box] = sub
+        # Search first through the cells the model finds at all likely, where the joins nearly always run
+        # (a graph a fraction of the regions' size), then also near the pieces' loose ends (a gap opens
+        # between two ends), then whole regions: each pass only for the regions still in pieces.
+        likely = skel | (prob >= likely_prob)
+        neighbours = cv2.filter2D(skel.view(np.uint8), cv2.CV_8U, np.ones((3, 3), np.float32), borderType=0)
+        ends = skel & (neighbours <= 2)  # a piece's loose ends (itself + at most one neighbour)
+        band = likely | cv2.dilate(ends.view(np.uint8), np.ones((17, 17), np.uint8)).view(bool)
+        for allowed in (likely, band, None):
+            split = pieces[r_lab] > 1
+            _join_within(skel, s_lab, keep, prob, split if allowed is None else split & allowed)
+            n_s, s_lab = cv2.connectedComponents(skel.view(np.uint8), connectivity=8)
+            comp_region = np.zeros(n_s, dtype=np.int64)
+            comp_region[s_lab.ravel()] = r_lab.ravel()
+            pieces = np.bincount(comp_region[1:], minlength=n_r)
+            if pieces.max(initial=0) <= 1:
+                break
+            keep = pieces[comp_region] > 1
+            keep[0] = False
     return skel
+
+
+def _join_within(
+    skel: np.ndarray, labels: np.ndarray, keep: np.ndarray, prob: np.ndarray, mask: np.ndarray
+) -> None:
+    """:func:`_join_mst` on the bounding box of ``mask`` (paths stay inside ``mask``), in place."""
+    rows, cols = np.nonzero(mask)
+    box = (slice(rows.min(), rows.max() + 1), slice(cols.min(), cols.max() + 1))
+    sub = np.ascontiguousarray(skel[box])
+    _join_mst(sub, labels[box], keep, prob[box], mask[box])
+    skel[box] = sub
 
 
 def _join_mst(
@@ -186,8 +208,11 @@ def _join_mst(
     from scipy.sparse.csgraph import dijkstra
 
     h, w = free.shape
-    node_cost = (1.0 - np.clip(prob, 0.0, 1.0) + 1e-3).ravel()
-    idx = np.arange(h * w).reshape(h, w)
+    cells = np.flatnonzero(free)  # graph node i is flat cell cells[i]: the graph has only mask cells
+    node_of = np.full(h * w, -1, dtype=np.int64)
+    node_of[cells] = np.arange(len(cells))
+    node_cost = 1.0 - np.clip(prob.ravel()[cells], 0.0, 1.0) + 1e-3
+    idx = node_of.reshape(h, w)
     src, dst, wgt = [], [], []
     for dr, dc, step in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, np.sqrt(2.0)), (1, -1, np.sqrt(2.0))):
         r0, r1 = slice(0, h - dr), slice(dr, h)
@@ -198,8 +223,8 @@ def _join_mst(
         dst.append(b)
         wgt.append(step * 0.5 * (node_cost[a] + node_cost[b]))
     a, b, wt = np.concatenate(src), np.concatenate(dst), np.concatenate(wgt)
-    graph = csr_matrix((wt, (a, b)), shape=(h * w, h * w))
-    comp = labels.ravel()
+    graph = csr_matrix((wt, (a, b)), shape=(len(cells), len(cells)))
+    comp = labels.ravel()[cells]
     starts = np.flatnonzero(keep[comp])
     dist, pred, origin = dijkstra(
         graph, directed=False, indices=starts, min_only=True, return_predecessors=True
@@ -229,6 +254,6 @@ def _join_mst(
             continue
         parent[ra] = rb
         for node in (int(ea[k]), int(eb[k])):
-            while node >= 0 and not flat[node]:
-                flat[node] = True
+            while node >= 0 and not flat[cells[node]]:
+                flat[cells[node]] = True
                 node = int(pred[node])

@@ -10,7 +10,8 @@ Two registered architectures:
 
 - ``skelunet-paper``: the paper's, widths (2, 4, 6), decoder widths (3→4, 2→2), 1,462 parameters.
 - ``skelunet-fast``: this project's variant (:class:`FoldUnetArch`, shipped): a U-Net laid out for
-  onnxruntime's CPU kernels, folded to half resolution by its stem, 96,980 parameters (batch-1 speed).
+  onnxruntime's CPU kernels, folded to half resolution by its stem, that sees the map with two distance
+  transforms of its free space (``companion.skeleton.features``), 30,740 parameters (batch-1 speed).
 
 The runtime skeletonizer ``"skelunet"`` (:class:`SkelUnetSkeletonizer`) runs the shipped ONNX graph with
 onnxruntime (``companion.skeleton.inference``); torch is imported only by :func:`build_model`, for training.
@@ -27,6 +28,7 @@ import numpy as np
 from companion.errors import InputError
 from companion.maps.grid import PAPER_RESOLUTION_M
 from companion.skeleton.base import check_free_mask, register_skeletonizer
+from companion.skeleton.features import check_inputs
 
 if TYPE_CHECKING:  # pragma: no cover
     import torch
@@ -73,6 +75,11 @@ class SkelUnetArch:
                 raise ValueError(f"{field} widths must be >= 1, got {values}")
         if self.bottleneck_convs < 0:
             raise ValueError(f"bottleneck_convs must be >= 0, got {self.bottleneck_convs}")
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """The paper's network sees the map itself, 1 = obstacle (companion.skeleton.features)."""
+        return ("obstacle",)
 
     # --- size arithmetic -------------------------------------------------------------------------------
     def output_size(self, input_px: int) -> int:
@@ -187,8 +194,10 @@ class FoldUnetArch:
     top_convs: int = 1  # 3×3 convolutions at level 0 on the way up (1 at the other levels)
     head_hidden: int = 0  # hidden 1×1 layer of the head (0: a linear 1×1 head)
     top_dilated: bool = False  # level-0 up convs dilated 1, 2, 4, … (wider context at the same cost)
+    inputs: tuple[str, ...] = ("free",)  # input planes (companion.skeleton.features)
 
     def __post_init__(self) -> None:
+        check_inputs(self.inputs)
         if self.top_convs < 1 or self.head_hidden < 0:
             raise ValueError(f"top_convs >= 1, head_hidden >= 0, got {self.top_convs}, {self.head_hidden}")
         if len(self.widths) < 2 or len(self.convs) != len(self.widths) or min(self.widths) < 1:
@@ -213,7 +222,7 @@ class FoldUnetArch:
         def conv(cin: int, cout: int, k: int = 3) -> int:
             return cin * cout * k * k + cout
 
-        n = conv(1, w[0], 4) + c[0] * conv(w[0], w[0])
+        n = conv(len(self.inputs), w[0], 4) + c[0] * conv(w[0], w[0])
         for i in range(1, len(w)):
             n += conv(w[i - 1], w[i]) + (c[i] - 1) * conv(w[i], w[i])
         for i in range(len(w) - 1):
@@ -229,11 +238,12 @@ ARCHITECTURES: dict[str, Arch] = {
     "skelunet-paper": SkelUnetArch(name="skelunet-paper", enc=(2, 4, 6), up=(3, 2), dec=(4, 2)),
     "skelunet-fast": FoldUnetArch(
         name="skelunet-fast",
-        widths=(16, 16, 32, 64),
-        convs=(0, 2, 2, 2),
-        top_convs=3,
+        widths=(16, 16, 32),
+        convs=(0, 2, 2),
+        top_convs=2,
         head_hidden=64,
         top_dilated=True,
+        inputs=("free", "dist_l1", "dist_chessboard"),
     ),
 }
 
@@ -267,9 +277,10 @@ def layer_shapes(arch: SkelUnetArch, size_px: int = 64) -> dict[str, tuple[int, 
 def build_model(arch: Arch) -> torch.nn.Module:
     """The torch module for ``arch`` (imports torch), He-initialised.
 
-    Input (N, 1, H + before + after, W + before + after) float32, 1 = obstacle, padded with obstacle per
-    ``arch.padding_for``; output logits (N, 1, H', W') with H' = H + after - before … i.e. the map's cells
-    (plus the ``after`` pad, which the caller crops). The sigmoid is applied outside (loss / export).
+    Input (N, C, H + before + after, W + before + after) float32: the ``arch.inputs`` planes of the
+    obstacle-padded map (``companion.skeleton.features.model_input``); output logits (N, 1, H', W') with
+    H' = H + after - before … i.e. the map's cells (plus the ``after`` pad, which the caller crops).
+    The sigmoid is applied outside (loss / export).
     """
     if isinstance(arch, FoldUnetArch):
         model = _build_fold(arch)
@@ -307,7 +318,7 @@ def _build_fold(arch: FoldUnetArch) -> torch.nn.Module:
             super().__init__()
             self.down = nn.ModuleList()
             for i in range(len(w)):
-                first = conv(1, w[0], 4, 2) if i == 0 else conv(w[i - 1], w[i], 3, 2)
+                first = conv(len(arch.inputs), w[0], 4, 2) if i == 0 else conv(w[i - 1], w[i], 3, 2)
                 rest = [conv(w[i], w[i]) for _ in range(c[i] if i == 0 else c[i] - 1)]
                 self.down.append(nn.Sequential(first, *rest))
             self.proj = nn.ModuleList(nn.Conv2d(w[i + 1], w[i], 1) for i in range(len(w) - 1))
@@ -329,7 +340,7 @@ def _build_fold(arch: FoldUnetArch) -> torch.nn.Module:
             )
 
         def forward(self, x: torch.Tensor) -> torch.Tensor:
-            y = 1.0 - x  # free mask: zero padding = obstacle
+            y = x  # zero padding reads as obstacle: every plane is 0 there
             skips = []
             for down in self.down:
                 y = down(y)

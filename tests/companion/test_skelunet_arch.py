@@ -8,6 +8,7 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from companion.errors import InputError  # noqa: E402
+from companion.skeleton.features import model_input  # noqa: E402
 from companion.skeleton.skelunet import (  # noqa: E402
     ARCHITECTURES,
     build_model,
@@ -75,8 +76,11 @@ def test_fully_convolutional_any_size(name: str, size: tuple[int, int]) -> None:
     model = build_model(arch).eval()
     assert count_parameters(model) == arch.n_parameters
     (bh, ah), (bw, aw) = arch.padding_for(size[0]), arch.padding_for(size[1])
+    obstacle = (np.random.default_rng(0).random((1, *size)) < 0.3).astype(np.uint8)
+    x = torch.from_numpy(model_input(obstacle, arch))
+    assert x.shape == (1, len(arch.inputs), size[0] + bh + ah, size[1] + bw + aw)
     with torch.no_grad():
-        out = model(torch.ones(1, 1, size[0] + bh + ah, size[1] + bw + aw))
+        out = model(x)
     assert out.shape[-2:] == (size[0] + ah - bh, size[1] + aw - bw)
 
 

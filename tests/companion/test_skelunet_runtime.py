@@ -114,3 +114,25 @@ def test_join_fragments_hand_built() -> None:
     assert out[4, 2:11].all()  # the gap is bridged along the ridge, the speck dropped
     assert not out[1, 1] and out[2, 16]
     assert int(out[:, :13].sum()) == 9 and int(out[:, 13:].sum()) == 1
+
+
+@pytest.mark.parametrize("gap", ["between two loose ends", "from a loop far from any end"])
+def test_join_fragments_without_a_ridge(gap: str) -> None:
+    """Pieces with no probability at all between them are still joined (the later, wider passes)."""
+    import cv2
+
+    from companion.skeleton.inference import join_fragments
+
+    free = np.zeros((32, 32), dtype=bool)
+    free[1:31, 1:31] = True
+    prob = np.zeros(free.shape)
+    prob[5, 2:11] = 0.9
+    if gap == "between two loose ends":
+        prob[5, 15:29] = 0.9  # 5 cells of prob 0 between the two ends
+    else:
+        prob[16:27, 16] = prob[16:27, 26] = prob[16, 16:27] = prob[26, 16:27] = 0.9  # no ends, 11+ cells away
+    skel = prob >= 0.5
+    out = join_fragments(skel, prob, free)
+    assert (out & skel).sum() == skel.sum()  # nothing of the prediction is lost
+    assert cv2.connectedComponents(out.view(np.uint8), connectivity=8)[0] - 1 == 1
+    assert out.sum() - skel.sum() <= 15  # a short link, not a flood

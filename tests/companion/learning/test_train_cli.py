@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import re
 from pathlib import Path
 
 import pytest
@@ -17,17 +18,15 @@ CONFIG = Path(__file__).resolve().parents[3] / "configs" / "skelunet.toml"
 
 def _tiny_config(tmp_path: Path) -> Path:
     make_dataset(tmp_path / "ds", count=20, seed=1, nav_count=2, val_count=4)
-    text = CONFIG.read_text()
+    text = re.sub(r"(?m)^epochs = \d+", "epochs = 1", CONFIG.read_text())  # train and grid_search
+    text = re.sub(r'(?m)^out_dir = "runs/train/[^"]*"', f'out_dir = "{tmp_path / "run"}"', text)
     for old, new in (
         ('dir_path = "runs/data/s2026"', f'dir_path = "{tmp_path / "ds"}"'),
         ('arch = "skelunet-fast"', 'arch = "skelunet-paper"'),
-        ("epochs = 122", "epochs = 1"),
-        ('out_dir = "runs/train/fast"', f'out_dir = "{tmp_path / "run"}"'),
         ('out_dir = "runs/grid"', f'out_dir = "{tmp_path / "grid"}"'),
         ('losses = ["mse", "bce", "ws"]', 'losses = ["ws"]'),
         ('optimizers = ["adam", "sgd"]', 'optimizers = ["sgd"]'),
         ("lrs = [1e-3, 1e-4, 1e-5]", "lrs = [1e-3]"),
-        ("epochs = 2", "epochs = 1"),
         ("batch_size = 32", "batch_size = 8"),
     ):
         assert old in text, old
@@ -66,7 +65,8 @@ def test_init_from_and_teacher(tmp_path: Path) -> None:
     from companion.learning.config import load_config
     from companion.learning.dataset import load_dataset
     from companion.learning.export import export_onnx, load_trained
-    from companion.learning.train import pad_maps, train
+    from companion.learning.train import train
+    from companion.skeleton.features import model_input
     from companion.skeleton.inference import OnnxSkelUnet
 
     cfg = load_config(_tiny_config(tmp_path))
@@ -94,7 +94,7 @@ def test_init_from_and_teacher(tmp_path: Path) -> None:
     # With the weights fixed, the epoch's training loss is the loss against the mixed targets.
     mixed = torch.from_numpy(0.25 * data.train_targets + 0.75 * soft)[:, None]
     with torch.no_grad():
-        logits = first(torch.from_numpy(pad_maps(data.train_maps, arch))[:, None].float())
+        logits = first(torch.from_numpy(model_input(data.train_maps, arch)))
     h, w = data.train_targets.shape[1:]
     expected = F.binary_cross_entropy_with_logits(
         logits[..., :h, :w], mixed, pos_weight=torch.tensor([frozen.pos_weight])

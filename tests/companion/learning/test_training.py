@@ -13,8 +13,9 @@ torch = pytest.importorskip("torch")
 from companion.errors import InputError  # noqa: E402
 from companion.learning.config import load_config  # noqa: E402
 from companion.learning.dataset import zhang_suen_targets  # noqa: E402
-from companion.learning.train import make_loss, pad_maps, seed_everything  # noqa: E402
+from companion.learning.train import make_loss, seed_everything  # noqa: E402
 from companion.maps.dungeon import generate_dungeons  # noqa: E402
+from companion.skeleton.features import model_input  # noqa: E402
 from companion.skeleton.skelunet import ARCHITECTURES, build_model  # noqa: E402
 
 CONFIG = Path(__file__).resolve().parents[3] / "configs" / "skelunet.toml"
@@ -45,17 +46,18 @@ def test_ws_loss_matches_formula() -> None:
     assert float(loss(logits, t)) == pytest.approx(float(expected))
 
 
-@pytest.mark.parametrize("loss_name", ["bce"])
-def test_a_few_steps_lower_the_loss(loss_name: str) -> None:
+@pytest.mark.parametrize("arch_name", sorted(ARCHITECTURES))
+def test_a_few_steps_lower_the_loss(arch_name: str) -> None:
+    loss_name = "bce"
     maps, _ = generate_dungeons(64, seed=11)
     targets = zhang_suen_targets(maps)
-    arch = ARCHITECTURES["skelunet-paper"]
+    arch = ARCHITECTURES[arch_name]
     torch.set_num_threads(1)
     seed_everything(0)
     model = build_model(arch)
     cfg = replace(load_config(CONFIG).train, loss=loss_name)
     loss_fn = make_loss(cfg, torch.device("cpu"))
-    x = torch.from_numpy(pad_maps(maps, arch))[:, None].float()
+    x = torch.from_numpy(model_input(maps, arch))
     t = torch.from_numpy(targets)[:, None].float()
     opt = torch.optim.Adam(model.parameters(), lr=1e-2)
     with torch.no_grad():

@@ -1,0 +1,89 @@
+"""What a SkelUnet sees: input feature planes computed from an obstacle map (numpy + OpenCV, no torch).
+
+:func:`model_input` pads uint8/bool/float obstacle maps (N, H, W), 1 = obstacle, with obstacle as the
+architecture needs (``arch.padding_for``) and stacks the planes named by ``arch.inputs`` into float32
+(N, C, H', W'). Training, the torch evaluation and the onnxruntime runner all call it, so the network
+sees the same input everywhere. Outside the padded map counts as obstacle, as Zhang-Suen assumes.
+
+Planes (distances in metres at the paper's 0.125 m/cell, i.e. cells / 8, clipped at ``CLIP_CELLS``):
+
+- ``obstacle`` / ``free``: the map itself (1 = obstacle) or its complement.
+- ``dist_l1`` / ``dist_chessboard``: distance transform of the free space to the nearest obstacle cell,
+  city-block and chessboard metric (a cell next to a wall: 1 cell).
+- ``ray_north`` / ``ray_south`` / ``ray_west`` / ``ray_east``: free cells from the cell to the first
+  obstacle straight up, down, left, right (the cell itself included; 0 on obstacle).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["FEATURES", "CLIP_CELLS", "CELLS_PER_METRE", "model_input", "check_inputs"]
+
+CLIP_CELLS = 32  # the largest distance a 64×64 training map can hold
+CELLS_PER_METRE = 8.0  # the paper's 0.125 m/cell: the distance planes are in metres
+FEATURES = (
+    "obstacle",
+    "free",
+    "dist_l1",
+    "dist_chessboard",
+    "ray_north",
+    "ray_south",
+    "ray_west",
+    "ray_east",
+)
+
+
+def check_inputs(inputs: tuple[str, ...]) -> None:
+    unknown = [f for f in inputs if f not in FEATURES]
+    if not inputs or unknown or len(set(inputs)) != len(inputs):
+        raise ValueError(f"inputs must be distinct names from {FEATURES}, got {inputs}")
+
+
+def model_input(obstacle: np.ndarray, arch: Any) -> np.ndarray:
+    """float32 (N, len(arch.inputs), H', W'): the padded maps' feature planes, in ``arch.inputs`` order."""
+    import cv2
+
+    obstacle = np.asarray(obstacle)
+    n, h, w = obstacle.shape
+    bh, ah = arch.padding_for(h)
+    bw, aw = arch.padding_for(w)
+    out = np.empty((n, len(arch.inputs), h + bh + ah, w + bw + aw), dtype=np.float32)
+    # The free mask with one more obstacle ring outside the padding: distances see the edge as a wall.
+    ring = np.zeros((n, h + bh + ah + 2, w + bw + aw + 2), dtype=np.uint8)
+    np.equal(obstacle, 0, out=ring[:, 1 + bh : 1 + bh + h, 1 + bw : 1 + bw + w].view(bool))
+    free = ring[:, 1:-1, 1:-1]
+    for c, name in enumerate(arch.inputs):
+        plane = out[:, c]
+        if name == "free":
+            plane[...] = free
+        elif name == "obstacle":
+            np.subtract(1.0, free, out=plane)
+        elif name.startswith("dist_"):
+            metric = cv2.DIST_L1 if name == "dist_l1" else cv2.DIST_C
+            for i in range(n):
+                np.minimum(cv2.distanceTransform(ring[i], metric, 3)[1:-1, 1:-1], CLIP_CELLS, out=plane[i])
+            plane *= 1.0 / CELLS_PER_METRE
+        else:
+            np.minimum(_ray(ring, name)[:, 1:-1, 1:-1], CLIP_CELLS, out=plane, casting="unsafe")
+            plane *= 1.0 / CELLS_PER_METRE
+    return out
+
+
+def _ray(ring: np.ndarray, name: str) -> np.ndarray:
+    """Run length, in cells, of free cells to the first obstacle along one axis (``ring``: 1 = free)."""
+    axis = 1 if name in ("ray_north", "ray_south") else 2
+    flip = name in ("ray_south", "ray_east")
+    ob = ring == 0
+    if flip:
+        ob = np.flip(ob, axis=axis)
+    shape = [1, 1, 1]
+    shape[axis] = ob.shape[axis]
+    pos = np.arange(ob.shape[axis], dtype=np.int32).reshape(shape)
+    last_wall = np.maximum.accumulate(np.where(ob, pos, -1), axis=axis)
+    run = pos - last_wall
+    if flip:
+        run = np.flip(run, axis=axis)
+    return run

@@ -1,0 +1,65 @@
+"""SkelUnet input planes: hand-counted values on a small map, padding as obstacle, bad names refused."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from companion.skeleton.features import CELLS_PER_METRE, CLIP_CELLS, FEATURES, model_input
+from companion.skeleton.skelunet import ARCHITECTURES, FoldUnetArch
+
+
+class _Arch:
+    def __init__(self, inputs: tuple[str, ...], before: int = 0, after: int = 0) -> None:
+        self.inputs, self.before, self.after = inputs, before, after
+
+    def padding_for(self, size_px: int) -> tuple[int, int]:
+        return self.before, self.after
+
+
+def _room() -> np.ndarray:
+    """A 5×7 map: a 3×5 free room inside a one-cell wall."""
+    m = np.ones((5, 7), dtype=np.uint8)
+    m[1:4, 1:6] = 0
+    return m
+
+
+def test_planes_hand_counted() -> None:
+    planes = model_input(_room()[None], _Arch(FEATURES))[0]
+    p = dict(zip(FEATURES, planes * CELLS_PER_METRE, strict=True))  # distances in cells
+    assert np.array_equal(planes[0], _room()) and np.array_equal(planes[1], 1 - _room())
+    # Middle row of the room: one cell from the north and south walls by two rows …
+    assert p["dist_l1"][2].tolist() == [0, 1, 2, 2, 2, 1, 0]
+    assert p["dist_chessboard"][2].tolist() == [0, 1, 2, 2, 2, 1, 0]
+    assert p["dist_l1"][1].tolist() == [0, 1, 1, 1, 1, 1, 0]
+    assert p["ray_north"][:, 3].tolist() == [0, 1, 2, 3, 0]
+    assert p["ray_south"][:, 3].tolist() == [0, 3, 2, 1, 0]
+    assert p["ray_west"][2].tolist() == [0, 1, 2, 3, 4, 5, 0]
+    assert p["ray_east"][2].tolist() == [0, 5, 4, 3, 2, 1, 0]
+
+
+def test_outside_and_padding_count_as_obstacle() -> None:
+    free = np.zeros((1, 4, 4), dtype=np.uint8)  # all free: the map edge is the only wall
+    planes = model_input(free, _Arch(("free", "dist_l1", "ray_east"), before=0, after=2))[0]
+    assert planes.shape == (3, 6, 6)
+    planes[1:] *= CELLS_PER_METRE
+    assert planes[0, :4, :4].all() and not planes[0, 4:].any() and not planes[0, :, 4:].any()
+    assert planes[1, 0].tolist() == [1, 1, 1, 1, 0, 0]  # the top edge is a wall
+    assert planes[2, 1].tolist() == [4, 3, 2, 1, 0, 0]  # the padding is a wall
+
+
+def test_distances_are_clipped() -> None:
+    free = np.zeros((1, 3, 2 * CLIP_CELLS + 20), dtype=np.uint8)
+    (ray,) = model_input(free, _Arch(("ray_west",)))[0]
+    assert ray.max() == CLIP_CELLS / CELLS_PER_METRE
+
+
+def test_arch_inputs_set_the_stem() -> None:
+    two = FoldUnetArch(name="two", widths=(16, 16), convs=(0, 1), inputs=("free", "dist_l1"))
+    one = FoldUnetArch(name="one", widths=(16, 16), convs=(0, 1))
+    assert two.n_parameters - one.n_parameters == 16 * 4 * 4  # one more plane into the 4×4 stem
+    assert ARCHITECTURES["skelunet-paper"].inputs == ("obstacle",)
+    with pytest.raises(ValueError, match="inputs"):
+        FoldUnetArch(name="bad", widths=(16, 16), convs=(0, 1), inputs=("free", "sonar"))
+    with pytest.raises(ValueError, match="inputs"):
+        FoldUnetArch(name="bad", widths=(16, 16), convs=(0, 1), inputs=("free", "free"))
