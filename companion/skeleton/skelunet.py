@@ -409,23 +409,42 @@ def count_parameters(model: Any) -> int:
     return int(sum(p.numel() for p in model.parameters() if p.requires_grad))
 
 
+# The largest chessboard distance from a free cell to the nearest wall in the shipped model's training
+# maps (dataset seed 2026: 25 cells, 3.1 m; 99 % of maps stay under 19). Free space wider than that is
+# outside what the network has seen: it extrapolates there (blobs in large halls), so the runtime
+# skeletonizer gives such regions the Zhang-Suen skeleton, the network's own target, instead.
+TRAINED_WALL_DISTANCE_CELLS = 25
+
+
 class SkelUnetSkeletonizer:
     """The ``"skelunet"`` skeletonizer: the shipped ONNX model run by onnxruntime.
 
     ``skeletonize(free)``: bool (H, W), True = free, at 0.125 m/cell → bool (H, W) skeleton ⊂ free.
     ``resolution_m`` is the model's working scale: the roadmap builder resamples other maps to it.
+    Free regions with a cell farther than ``max_wall_distance_cells`` (chessboard) from every wall are
+    outside the network's training range and get the Zhang-Suen skeleton (``None``: never); the last
+    call's count of such regions is ``fallback_regions``.
     """
 
     name = "skelunet"
     resolution_m = PAPER_RESOLUTION_M
 
-    def __init__(self, model_path: Path | None = None, *, threshold: float = 0.5, join: bool = True) -> None:
+    def __init__(
+        self,
+        model_path: Path | None = None,
+        *,
+        threshold: float = 0.5,
+        join: bool = True,
+        max_wall_distance_cells: int | None = TRAINED_WALL_DISTANCE_CELLS,
+    ) -> None:
         from companion.skeleton.inference import load_runner
 
         if not 0.0 < threshold < 1.0:
             raise InputError(f"threshold must lie in (0, 1), got {threshold}")
         self.threshold = float(threshold)
         self.join = bool(join)
+        self.max_wall_distance_cells = max_wall_distance_cells
+        self.fallback_regions = 0
         self.runner = load_runner(DEFAULT_MODEL_PATH if model_path is None else Path(model_path))
 
     def probability(self, free: np.ndarray) -> np.ndarray:
@@ -434,15 +453,40 @@ class SkelUnetSkeletonizer:
 
     def skeletonize(self, free: np.ndarray) -> np.ndarray:
         """Cells with probability >= ``threshold``; with ``join``, one piece per free region
-        (``inference.join_fragments``), as the Zhang-Suen target has."""
+        (``inference.join_fragments``), as the Zhang-Suen target has; too-wide regions: Zhang-Suen."""
         free = check_free_mask(free)
         prob = self.runner.probability(free)
         skel = (prob >= self.threshold) & free
+        wide = self._too_wide(free)
+        self.fallback_regions = 0
+        if wide is not None:
+            from companion.skeleton.classic import zhang_suen
+
+            wide_mask, self.fallback_regions = wide
+            skel[wide_mask] = zhang_suen(free & wide_mask)[wide_mask]
         if not self.join:
             return skel
         from companion.skeleton.inference import join_fragments
 
         return join_fragments(skel, prob, free)
+
+    def _too_wide(self, free: np.ndarray) -> tuple[np.ndarray, int] | None:
+        """(cells of the free regions wider than the training range, their count), or None if none is."""
+        import cv2
+
+        if self.max_wall_distance_cells is None:
+            return None
+        ring = np.pad(free.view(np.uint8), 1)  # outside the map is wall, as for Zhang-Suen
+        dist = cv2.distanceTransform(ring, cv2.DIST_C, 3)[1:-1, 1:-1]
+        if dist.max() <= self.max_wall_distance_cells:
+            return None
+        from scipy import ndimage
+
+        n, labels = cv2.connectedComponents(free.view(np.uint8), connectivity=8)
+        widest = np.asarray(ndimage.maximum(dist, labels, index=np.arange(n)))
+        too_wide = widest > self.max_wall_distance_cells
+        too_wide[0] = False
+        return too_wide[labels], int(too_wide.sum())
 
 
 register_skeletonizer("skelunet", SkelUnetSkeletonizer)

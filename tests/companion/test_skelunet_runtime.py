@@ -136,3 +136,27 @@ def test_join_fragments_without_a_ridge(gap: str) -> None:
     assert (out & skel).sum() == skel.sum()  # nothing of the prediction is lost
     assert cv2.connectedComponents(out.view(np.uint8), connectivity=8)[0] - 1 == 1
     assert out.sum() - skel.sum() <= 15  # a short link, not a flood
+
+
+def test_regions_wider_than_the_training_maps_get_zhang_suen() -> None:
+    """A hall wider than any training room is outside the network's range: that region gets Zhang-Suen,
+    the other regions keep the network's skeleton."""
+    from companion.skeleton.classic import zhang_suen
+    from companion.skeleton.skelunet import TRAINED_WALL_DISTANCE_CELLS
+
+    maps, _ = generate_dungeons(1, seed=GATE_SEED + 3)
+    side = 2 * TRAINED_WALL_DISTANCE_CELLS + 20
+    obstacle = np.ones((side + 2, 64 + side + 3), dtype=np.uint8)
+    obstacle[1 : side + 1, 66 : 66 + side] = 0  # the hall, walled off from the dungeon
+    obstacle[:64, :64] = maps[0]
+    free = obstacle == 0
+    skel = SkelUnetSkeletonizer()
+    out = skel.skeletonize(free)
+    assert skel.fallback_regions == 1
+    hall = np.zeros_like(free)
+    hall[:, 65:] = True
+    assert np.array_equal(out[hall], zhang_suen(free & hall)[hall])
+    alone = skel.skeletonize(maps[0] == 0)  # the dungeon on its own: within range, the network's skeleton
+    assert skel.fallback_regions == 0
+    # Beside the hall the network sees a little more context near the shared wall, nothing else changes.
+    assert (out[:64, :64] & alone).sum() >= 0.9 * (out[:64, :64] | alone).sum()
