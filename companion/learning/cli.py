@@ -255,4 +255,11 @@ def run_skeleton(args: argparse.Namespace) -> int:
         f"{grid.shape[1]}x{grid.shape[0]} map ({args.method})",
         file=sys.stdout,
     )
+    fallback = getattr(skel, "fallback_regions", 0)
+    if fallback:
+        print(
+            f"note: {fallback} free region(s) wider than the model's training maps got the Zhang-Suen "
+            "skeleton (docs/skelunet.md, validity range)",
+            file=sys.stderr,
+        )
     return 0

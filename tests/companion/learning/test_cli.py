@@ -65,3 +65,14 @@ def test_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str])
         assert main(argv) == EXIT_BAD_INPUT, argv
         err = capsys.readouterr().err
         assert err.startswith("error: ") and err.count("\n") == 1 and "Traceback" not in err, err
+
+
+def test_skeleton_notes_the_zhang_suen_fallback(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A hall wider than the training rooms: the mask is written and stderr says which skeleton it got."""
+    hall = np.ones((80, 80), dtype=np.uint8)
+    hall[2:78, 2:78] = 0
+    src, out = tmp_path / "hall.png", tmp_path / "mask.png"
+    cv2.imwrite(str(src), hall * 255)  # 255 = obstacle, as the dataset's PNGs
+    assert main(["skeleton", "--map", str(src), "--method", "skelunet", "--out", str(out)]) == 0
+    assert "1 free region(s) wider than the model's training maps" in capsys.readouterr().err
+    assert cv2.imread(str(out), cv2.IMREAD_GRAYSCALE).any()
