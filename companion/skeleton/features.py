@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["FEATURES", "CLIP_CELLS", "CELLS_PER_METRE", "model_input", "check_inputs"]
+__all__ = ["FEATURES", "CLIP_CELLS", "CELLS_PER_METRE", "model_input", "check_inputs", "wall_distance_cells"]
 
 CLIP_CELLS = 32  # the largest distance a 64×64 training map can hold
 CELLS_PER_METRE = 8.0  # the paper's 0.125 m/cell: the distance planes are in metres
@@ -44,8 +44,6 @@ def check_inputs(inputs: tuple[str, ...]) -> None:
 
 def model_input(obstacle: np.ndarray, arch: Any) -> np.ndarray:
     """float32 (N, len(arch.inputs), H', W'): the padded maps' feature planes, in ``arch.inputs`` order."""
-    import cv2
-
     obstacle = np.asarray(obstacle)
     n, h, w = obstacle.shape
     bh, ah = arch.padding_for(h)
@@ -62,14 +60,27 @@ def model_input(obstacle: np.ndarray, arch: Any) -> np.ndarray:
         elif name == "obstacle":
             np.subtract(1.0, free, out=plane)
         elif name.startswith("dist_"):
-            metric = cv2.DIST_L1 if name == "dist_l1" else cv2.DIST_C
             for i in range(n):
-                np.minimum(cv2.distanceTransform(ring[i], metric, 3)[1:-1, 1:-1], CLIP_CELLS, out=plane[i])
+                np.minimum(_ring_distance(ring[i], name), CLIP_CELLS, out=plane[i])
             plane *= 1.0 / CELLS_PER_METRE
         else:
             np.minimum(_ray(ring, name)[:, 1:-1, 1:-1], CLIP_CELLS, out=plane, casting="unsafe")
             plane *= 1.0 / CELLS_PER_METRE
     return out
+
+
+def wall_distance_cells(free: np.ndarray, name: str = "dist_chessboard") -> np.ndarray:
+    """float32 (H, W): each free cell's distance in cells to the nearest obstacle (``dist_l1`` or
+    ``dist_chessboard``), unclipped; outside the map counts as obstacle, 0 on obstacle."""
+    return _ring_distance(np.pad(np.asarray(free, dtype=np.uint8), 1), name)
+
+
+def _ring_distance(ring: np.ndarray, name: str) -> np.ndarray:
+    """The distance transform of a ringed free mask uint8 (H + 2, W + 2), cropped to (H, W)."""
+    import cv2
+
+    metric = cv2.DIST_L1 if name == "dist_l1" else cv2.DIST_C
+    return cv2.distanceTransform(ring, metric, 3)[1:-1, 1:-1]
 
 
 def _ray(ring: np.ndarray, name: str) -> np.ndarray:

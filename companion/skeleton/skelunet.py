@@ -28,7 +28,7 @@ import numpy as np
 from companion.errors import InputError
 from companion.maps.grid import PAPER_RESOLUTION_M
 from companion.skeleton.base import check_free_mask, register_skeletonizer
-from companion.skeleton.features import check_inputs
+from companion.skeleton.features import check_inputs, wall_distance_cells
 
 if TYPE_CHECKING:  # pragma: no cover
     import torch
@@ -476,8 +476,7 @@ class SkelUnetSkeletonizer:
 
         if self.max_wall_distance_cells is None:
             return None
-        ring = np.pad(free.view(np.uint8), 1)  # outside the map is wall, as for Zhang-Suen
-        dist = cv2.distanceTransform(ring, cv2.DIST_C, 3)[1:-1, 1:-1]
+        dist = wall_distance_cells(free)  # outside the map is wall, as for Zhang-Suen
         if dist.max() <= self.max_wall_distance_cells:
             return None
         from scipy import ndimage

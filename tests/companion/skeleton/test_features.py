@@ -63,3 +63,12 @@ def test_arch_inputs_set_the_stem() -> None:
         FoldUnetArch(name="bad", widths=(16, 16), convs=(0, 1), inputs=("free", "sonar"))
     with pytest.raises(ValueError, match="inputs"):
         FoldUnetArch(name="bad", widths=(16, 16), convs=(0, 1), inputs=("free", "free"))
+
+
+def test_wall_distance_matches_the_plane() -> None:
+    from companion.skeleton.features import wall_distance_cells
+
+    room = _room()
+    (plane,) = model_input(room[None], _Arch(("dist_chessboard",)))[0]
+    assert np.array_equal(wall_distance_cells(room == 0), plane * CELLS_PER_METRE)
+    assert wall_distance_cells(np.ones((3, 3), dtype=bool))[1, 1] == 2  # the map edge is a wall
