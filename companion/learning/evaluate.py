@@ -94,7 +94,7 @@ def _probabilities(runner: Any, frees: list[np.ndarray]) -> list[np.ndarray]:
     for i, f in enumerate(frees):
         by_shape.setdefault(f.shape, []).append(i)
     for idx in by_shape.values():
-        prob = runner.probability_batch(np.stack([~frees[i] for i in idx]).astype(np.float32))
+        prob = runner.probability_batch(np.stack([~frees[i] for i in idx]))
         for i, p in zip(idx, prob, strict=True):
             out[i] = p * frees[i]
     return [p for p in out if p is not None]

@@ -10,8 +10,9 @@ Planes (distances in metres at the paper's 0.125 m/cell, i.e. cells / 8, clipped
 - ``obstacle`` / ``free``: the map itself (1 = obstacle) or its complement.
 - ``dist_l1`` / ``dist_chessboard``: distance transform of the free space to the nearest obstacle cell,
   city-block and chessboard metric (a cell next to a wall: 1 cell).
-- ``ray_north`` / ``ray_south`` / ``ray_west`` / ``ray_east``: free cells from the cell to the first
-  obstacle straight up, down, left, right (the cell itself included; 0 on obstacle).
+
+(Four axis-aligned ray lengths to the walls were tried as well: no gain over the two distances, and
+~0.1 ms to compute; docs/skelunet.md.)
 """
 
 from __future__ import annotations
@@ -24,16 +25,7 @@ __all__ = ["FEATURES", "CLIP_CELLS", "CELLS_PER_METRE", "model_input", "check_in
 
 CLIP_CELLS = 32  # the largest distance a 64×64 training map can hold
 CELLS_PER_METRE = 8.0  # the paper's 0.125 m/cell: the distance planes are in metres
-FEATURES = (
-    "obstacle",
-    "free",
-    "dist_l1",
-    "dist_chessboard",
-    "ray_north",
-    "ray_south",
-    "ray_west",
-    "ray_east",
-)
+FEATURES = ("obstacle", "free", "dist_l1", "dist_chessboard")
 
 
 def check_inputs(inputs: tuple[str, ...]) -> None:
@@ -59,12 +51,9 @@ def model_input(obstacle: np.ndarray, arch: Any) -> np.ndarray:
             plane[...] = free
         elif name == "obstacle":
             np.subtract(1.0, free, out=plane)
-        elif name.startswith("dist_"):
+        else:
             for i in range(n):
                 np.minimum(_ring_distance(ring[i], name), CLIP_CELLS, out=plane[i])
-            plane *= 1.0 / CELLS_PER_METRE
-        else:
-            np.minimum(_ray(ring, name)[:, 1:-1, 1:-1], CLIP_CELLS, out=plane, casting="unsafe")
             plane *= 1.0 / CELLS_PER_METRE
     return out
 
@@ -81,20 +70,3 @@ def _ring_distance(ring: np.ndarray, name: str) -> np.ndarray:
 
     metric = cv2.DIST_L1 if name == "dist_l1" else cv2.DIST_C
     return cv2.distanceTransform(ring, metric, 3)[1:-1, 1:-1]
-
-
-def _ray(ring: np.ndarray, name: str) -> np.ndarray:
-    """Run length, in cells, of free cells to the first obstacle along one axis (``ring``: 1 = free)."""
-    axis = 1 if name in ("ray_north", "ray_south") else 2
-    flip = name in ("ray_south", "ray_east")
-    ob = ring == 0
-    if flip:
-        ob = np.flip(ob, axis=axis)
-    shape = [1, 1, 1]
-    shape[axis] = ob.shape[axis]
-    pos = np.arange(ob.shape[axis], dtype=np.int32).reshape(shape)
-    last_wall = np.maximum.accumulate(np.where(ob, pos, -1), axis=axis)
-    run = pos - last_wall
-    if flip:
-        run = np.flip(run, axis=axis)
-    return run

@@ -11,7 +11,7 @@ Two registered architectures:
 - ``skelunet-paper``: the paper's, widths (2, 4, 6), decoder widths (3→4, 2→2), 1,462 parameters.
 - ``skelunet-fast``: this project's variant (:class:`FoldUnetArch`, shipped): a U-Net laid out for
   onnxruntime's CPU kernels, folded to half resolution by its stem, that sees the map with two distance
-  transforms of its free space (``companion.skeleton.features``), 30,740 parameters (batch-1 speed).
+  transforms of its free space (``companion.skeleton.features``), 28,420 parameters (batch-1 speed).
 
 The runtime skeletonizer ``"skelunet"`` (:class:`SkelUnetSkeletonizer`) runs the shipped ONNX graph with
 onnxruntime (``companion.skeleton.inference``); torch is imported only by :func:`build_model`, for training.

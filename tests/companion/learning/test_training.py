@@ -48,14 +48,13 @@ def test_ws_loss_matches_formula() -> None:
 
 @pytest.mark.parametrize("arch_name", sorted(ARCHITECTURES))
 def test_a_few_steps_lower_the_loss(arch_name: str) -> None:
-    loss_name = "bce"
     maps, _ = generate_dungeons(64, seed=11)
     targets = zhang_suen_targets(maps)
     arch = ARCHITECTURES[arch_name]
     torch.set_num_threads(1)
     seed_everything(0)
     model = build_model(arch)
-    cfg = replace(load_config(CONFIG).train, loss=loss_name)
+    cfg = replace(load_config(CONFIG).train, loss="bce")
     loss_fn = make_loss(cfg, torch.device("cpu"))
     x = torch.from_numpy(model_input(maps, arch))
     t = torch.from_numpy(targets)[:, None].float()

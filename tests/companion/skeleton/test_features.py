@@ -32,26 +32,23 @@ def test_planes_hand_counted() -> None:
     assert p["dist_l1"][2].tolist() == [0, 1, 2, 2, 2, 1, 0]
     assert p["dist_chessboard"][2].tolist() == [0, 1, 2, 2, 2, 1, 0]
     assert p["dist_l1"][1].tolist() == [0, 1, 1, 1, 1, 1, 0]
-    assert p["ray_north"][:, 3].tolist() == [0, 1, 2, 3, 0]
-    assert p["ray_south"][:, 3].tolist() == [0, 3, 2, 1, 0]
-    assert p["ray_west"][2].tolist() == [0, 1, 2, 3, 4, 5, 0]
-    assert p["ray_east"][2].tolist() == [0, 5, 4, 3, 2, 1, 0]
+    assert p["dist_l1"][1, 1] == 1 and p["dist_chessboard"][2, 3] == 2
 
 
 def test_outside_and_padding_count_as_obstacle() -> None:
     free = np.zeros((1, 4, 4), dtype=np.uint8)  # all free: the map edge is the only wall
-    planes = model_input(free, _Arch(("free", "dist_l1", "ray_east"), before=0, after=2))[0]
+    planes = model_input(free, _Arch(("free", "dist_l1", "dist_chessboard"), before=0, after=2))[0]
     assert planes.shape == (3, 6, 6)
     planes[1:] *= CELLS_PER_METRE
     assert planes[0, :4, :4].all() and not planes[0, 4:].any() and not planes[0, :, 4:].any()
     assert planes[1, 0].tolist() == [1, 1, 1, 1, 0, 0]  # the top edge is a wall
-    assert planes[2, 1].tolist() == [4, 3, 2, 1, 0, 0]  # the padding is a wall
+    assert planes[2, 1].tolist() == [1, 2, 2, 1, 0, 0]  # the padding is a wall
 
 
 def test_distances_are_clipped() -> None:
-    free = np.zeros((1, 3, 2 * CLIP_CELLS + 20), dtype=np.uint8)
-    (ray,) = model_input(free, _Arch(("ray_west",)))[0]
-    assert ray.max() == CLIP_CELLS / CELLS_PER_METRE
+    free = np.zeros((1, 2 * CLIP_CELLS + 20, 2 * CLIP_CELLS + 20), dtype=np.uint8)  # centre: 42 cells
+    (dist,) = model_input(free, _Arch(("dist_l1",)))[0]
+    assert dist.max() == CLIP_CELLS / CELLS_PER_METRE
 
 
 def test_arch_inputs_set_the_stem() -> None:
