@@ -157,6 +157,8 @@ def run_export(args: argparse.Namespace) -> int:
         raise InputError("--card needs --eval-maps (the held-out maps to measure)")
     model, arch, ck = load_trained(args.checkpoint)
     meta = {"epoch": ck.get("epoch"), "val_f1_05": ck.get("val_f1_05")}
+    if ck.get("train_max_wall_distance_cells") is not None:  # the runtime's validity range
+        meta["max_wall_distance_cells"] = int(ck["train_max_wall_distance_cells"])
     path = export_onnx(model, arch, args.out, extra_meta=meta)
     maps, _ = generate_dungeons(32, seed=12345)
     err = verify_export(model, arch, path, maps)

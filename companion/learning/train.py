@@ -21,7 +21,7 @@ import numpy as np
 from companion.errors import InputError, ModelError
 from companion.learning.config import TrainConfig
 from companion.learning.metrics import pixel_scores
-from companion.skeleton.features import model_input
+from companion.skeleton.features import max_wall_distance_cells, model_input
 
 if TYPE_CHECKING:  # pragma: no cover
     import torch
@@ -169,7 +169,10 @@ def train(
     out.mkdir(parents=True, exist_ok=True)
     gen = seed_everything(cfg.seed)
     device = pick_device(cfg.device)
+    # channels-last: oneDNN's convolutions on 1-16 channels run 1.2-3.7x faster in it on this CPU
+    # (measured per training step, both architectures, batch 32 and 128)
     model = build_model(arch).to(device)
+    model = model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]  # (missing from the stubs)
     opt = _make_optimizer(cfg, model.parameters())
     loss_fn = make_loss(cfg, device)
 
@@ -182,6 +185,8 @@ def train(
         mixed = (1.0 - cfg.teacher_weight) * data.train_targets + cfg.teacher_weight * soft
         targets = torch.from_numpy(mixed.astype(np.float16))[:, None]
     h, w = data.train_targets.shape[1:]
+    # How wide a free space the model has seen: exported with it, the runtime's validity range.
+    seen_wall_cells = max_wall_distance_cells(data.train_maps)
     if device.type == "cuda":
         maps, targets = maps.to(device), targets.to(device)
     n = len(maps)
@@ -231,6 +236,7 @@ def train(
         for i in bar:
             idx = order[i : i + cfg.batch_size]
             x = maps[idx].to(device, torch.float32, non_blocking=True)
+            x = x.contiguous(memory_format=torch.channels_last)
             t = targets[idx].to(device, torch.float32, non_blocking=True)
             loss = loss_fn(_crop(model(x), h, w), t)
             opt.zero_grad(set_to_none=True)
@@ -257,6 +263,7 @@ def train(
                         "epoch": epoch + 1,
                         "val_f1_05": s05.f1,
                         "config": asdict(cfg),
+                        "train_max_wall_distance_cells": seen_wall_cells,
                     },
                     out / "best.pt",
                 )
@@ -275,6 +282,7 @@ def train(
                 "wall_s": wall,
                 "history": history,
                 "config": asdict(cfg),
+                "train_max_wall_distance_cells": seen_wall_cells,
             },
             out / "last.pt.tmp",
         )

@@ -21,7 +21,15 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["FEATURES", "CLIP_CELLS", "CELLS_PER_METRE", "model_input", "check_inputs", "wall_distance_cells"]
+__all__ = [
+    "FEATURES",
+    "CLIP_CELLS",
+    "CELLS_PER_METRE",
+    "model_input",
+    "check_inputs",
+    "wall_distance_cells",
+    "max_wall_distance_cells",
+]
 
 CLIP_CELLS = 32  # the largest distance a 64×64 training map can hold
 CELLS_PER_METRE = 8.0  # the paper's 0.125 m/cell: the distance planes are in metres
@@ -62,6 +70,13 @@ def wall_distance_cells(free: np.ndarray, name: str = "dist_chessboard") -> np.n
     """float32 (H, W): each free cell's distance in cells to the nearest obstacle (``dist_l1`` or
     ``dist_chessboard``), unclipped; outside the map counts as obstacle, 0 on obstacle."""
     return _ring_distance(np.pad(np.asarray(free, dtype=np.uint8), 1), name)
+
+
+def max_wall_distance_cells(obstacle: np.ndarray) -> int:
+    """The largest chessboard distance in cells from a free cell to the nearest wall over obstacle maps
+    (N, H, W), 1 = obstacle: how wide a free space a model trained on them has seen (0 if none is free)."""
+    obstacle = np.asarray(obstacle)
+    return int(max((wall_distance_cells(m == 0).max(initial=0) for m in obstacle), default=0))
 
 
 def _ring_distance(ring: np.ndarray, name: str) -> np.ndarray:

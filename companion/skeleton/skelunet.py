@@ -409,11 +409,12 @@ def count_parameters(model: Any) -> int:
     return int(sum(p.numel() for p in model.parameters() if p.requires_grad))
 
 
-# The largest chessboard distance from a free cell to the nearest wall in the shipped model's training
-# maps (dataset seed 2026: 25 cells, 3.1 m; 99 % of maps stay under 19). Free space wider than that is
+# The validity range: a model's export records the largest chessboard distance from a free cell to the
+# nearest wall in its training maps (``max_wall_distance_cells`` in its metadata; the shipped models': 25
+# cells, 3.1 m, dataset seed 2026, where 99 % of maps stay under 19). Free space wider than that is
 # outside what the network has seen: it extrapolates there (blobs in large halls), so the runtime
 # skeletonizer gives such regions the Zhang-Suen skeleton, the network's own target, instead.
-TRAINED_WALL_DISTANCE_CELLS = 25
+RANGE_FROM_MODEL = "model"
 
 
 class SkelUnetSkeletonizer:
@@ -422,8 +423,9 @@ class SkelUnetSkeletonizer:
     ``skeletonize(free)``: bool (H, W), True = free, at 0.125 m/cell → bool (H, W) skeleton ⊂ free.
     ``resolution_m`` is the model's working scale: the roadmap builder resamples other maps to it.
     Free regions with a cell farther than ``max_wall_distance_cells`` (chessboard) from every wall are
-    outside the network's training range and get the Zhang-Suen skeleton (``None``: never); the last
-    call's count of such regions is ``fallback_regions``.
+    outside the network's training range and get the Zhang-Suen skeleton (``"model"``: the range the
+    model's export records, none if it records none; ``None``: never); the last call's count of such
+    regions is ``fallback_regions``.
     """
 
     name = "skelunet"
@@ -435,7 +437,7 @@ class SkelUnetSkeletonizer:
         *,
         threshold: float = 0.5,
         join: bool = True,
-        max_wall_distance_cells: int | None = TRAINED_WALL_DISTANCE_CELLS,
+        max_wall_distance_cells: int | str | None = RANGE_FROM_MODEL,
     ) -> None:
         from companion.skeleton.inference import load_runner
 
@@ -443,9 +445,17 @@ class SkelUnetSkeletonizer:
             raise InputError(f"threshold must lie in (0, 1), got {threshold}")
         self.threshold = float(threshold)
         self.join = bool(join)
-        self.max_wall_distance_cells = max_wall_distance_cells
         self.fallback_regions = 0
         self.runner = load_runner(DEFAULT_MODEL_PATH if model_path is None else Path(model_path))
+        if max_wall_distance_cells == RANGE_FROM_MODEL:
+            recorded = self.runner.meta.get("max_wall_distance_cells")
+            max_wall_distance_cells = None if recorded is None else int(recorded)
+        elif max_wall_distance_cells is not None and not isinstance(max_wall_distance_cells, int):
+            raise InputError(
+                f"max_wall_distance_cells must be a cell count, {RANGE_FROM_MODEL!r} or None, "
+                f"got {max_wall_distance_cells!r}"
+            )
+        self.max_wall_distance_cells: int | None = max_wall_distance_cells
 
     def probability(self, free: np.ndarray) -> np.ndarray:
         """Skeleton probability, float32 (H, W) in [0, 1]."""

@@ -142,15 +142,16 @@ def test_regions_wider_than_the_training_maps_get_zhang_suen() -> None:
     """A hall wider than any training room is outside the network's range: that region gets Zhang-Suen,
     the other regions keep the network's skeleton."""
     from companion.skeleton.classic import zhang_suen
-    from companion.skeleton.skelunet import TRAINED_WALL_DISTANCE_CELLS
 
     maps, _ = generate_dungeons(1, seed=GATE_SEED + 3)
-    side = 2 * TRAINED_WALL_DISTANCE_CELLS + 20
+    skel = SkelUnetSkeletonizer()
+    # The range comes from the export's metadata: the widest free space of the training maps.
+    assert skel.max_wall_distance_cells == skel.runner.meta["max_wall_distance_cells"] == 25
+    side = 2 * skel.max_wall_distance_cells + 20
     obstacle = np.ones((side + 2, 64 + side + 3), dtype=np.uint8)
     obstacle[1 : side + 1, 66 : 66 + side] = 0  # the hall, walled off from the dungeon
     obstacle[:64, :64] = maps[0]
     free = obstacle == 0
-    skel = SkelUnetSkeletonizer()
     out = skel.skeletonize(free)
     assert skel.fallback_regions == 1
     hall = np.zeros_like(free)
@@ -160,3 +161,32 @@ def test_regions_wider_than_the_training_maps_get_zhang_suen() -> None:
     assert skel.fallback_regions == 0
     # Beside the hall the network sees a little more context near the shared wall, nothing else changes.
     assert (out[:64, :64] & alone).sum() >= 0.9 * (out[:64, :64] | alone).sum()
+
+
+def test_validity_range_overrides(tmp_path: Path) -> None:
+    """An explicit range wins over the model's; None turns the check off; a model exported without a
+    recorded range gets no check; a range that is not a cell count is refused."""
+    import onnx
+
+    free = np.zeros((80, 80), dtype=bool)
+    free[1:-1, 1:-1] = True  # one hall, 39 cells from the walls at its centre
+    assert SkelUnetSkeletonizer(max_wall_distance_cells=40).skeletonize(free).any()
+    for limit in (38, 39, 40):
+        s = SkelUnetSkeletonizer(max_wall_distance_cells=limit)
+        s.skeletonize(free)
+        assert s.fallback_regions == int(limit < 39), limit
+    off = SkelUnetSkeletonizer(max_wall_distance_cells=None)
+    off.skeletonize(free)
+    assert off.fallback_regions == 0
+    graph = onnx.load(str(DEFAULT_MODEL_PATH))
+    entry = next(p for p in graph.metadata_props if p.key == "skelunet")
+    meta = json.loads(entry.value)
+    del meta["max_wall_distance_cells"]
+    entry.value = json.dumps(meta)
+    bare = tmp_path / "bare.onnx"
+    onnx.save(graph, str(bare))
+    unknown = SkelUnetSkeletonizer(bare)
+    unknown.skeletonize(free)
+    assert unknown.max_wall_distance_cells is None and unknown.fallback_regions == 0
+    with pytest.raises(InputError, match="max_wall_distance_cells"):
+        SkelUnetSkeletonizer(max_wall_distance_cells="wide")

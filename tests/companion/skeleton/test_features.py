@@ -5,7 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from companion.skeleton.features import CELLS_PER_METRE, CLIP_CELLS, FEATURES, model_input
+from companion.skeleton.features import (
+    CELLS_PER_METRE,
+    CLIP_CELLS,
+    FEATURES,
+    max_wall_distance_cells,
+    model_input,
+)
 from companion.skeleton.skelunet import ARCHITECTURES, FoldUnetArch
 
 
@@ -69,3 +75,12 @@ def test_wall_distance_matches_the_plane() -> None:
     (plane,) = model_input(room[None], _Arch(("dist_chessboard",)))[0]
     assert np.array_equal(wall_distance_cells(room == 0), plane * CELLS_PER_METRE)
     assert wall_distance_cells(np.ones((3, 3), dtype=bool))[1, 1] == 2  # the map edge is a wall
+
+
+def test_max_wall_distance_over_maps() -> None:
+    """The widest free space over a stack of maps, in chessboard cells; the map edge counts as wall."""
+    room = np.zeros((2, 9, 9), dtype=np.uint8)
+    room[0] = np.pad(_room(), ((2, 2), (1, 1)), constant_values=1)  # the 3×5 room: 2 cells
+    assert max_wall_distance_cells(room[:1]) == 2
+    assert max_wall_distance_cells(room) == 5  # the all-free 9×9 map: its centre is 5 from the edge
+    assert max_wall_distance_cells(np.ones((3, 4, 4), dtype=np.uint8)) == 0
