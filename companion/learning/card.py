@@ -51,7 +51,11 @@ def model_card_entry(
             "train": dataset_meta.get("train"),
             "test": dataset_meta.get("test"),
             "val": dataset_meta.get("val"),
-            "generator": "companion.maps.dungeon (64x64)",
+            "generator": "companion.maps.indoor (64x64, families "
+            + ", ".join(f"{k} {v:g}" for k, v in dataset_meta["mix"].items())
+            + ")"
+            if dataset_meta.get("source") == "indoor"
+            else "companion.maps.dungeon (64x64)",
         },
         "training": {
             "loss": cfg["loss"],

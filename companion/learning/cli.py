@@ -32,6 +32,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     mk.add_argument("--seed", type=int, required=True, help="seed of the dungeon generator")
     mk.add_argument("--out", type=Path, required=True, help="output folder")
     mk.add_argument("--nav-count", type=int, default=250, help="unseen navigation maps (default 250)")
+    mk.add_argument(
+        "--source",
+        choices=("dungeon", "indoor"),
+        default="dungeon",
+        help="dungeon: the paper's generator (default); indoor: half dungeons, half other indoor families",
+    )
     mk.add_argument("--no-progress", action="store_true", help="no progress bar")
     mk.set_defaults(func=run_dataset_make)
 
@@ -73,6 +79,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "eval", help="pixel scores, topology agreement and query success on a folder of maps"
     )
     ev.add_argument("--maps", type=Path, required=True, help="folder of map PNGs (255 = obstacle)")
+    ev.add_argument(
+        "--glob",
+        default="*.png",
+        help="which PNGs of the folder, e.g. '*_maze.png' for one family of an indoor dataset",
+    )
     ev.add_argument("--model", type=Path, help="SkelUnet .onnx (default: the shipped model)")
     ev.add_argument(
         "--threshold",
@@ -103,7 +114,12 @@ def run_dataset_make(args: argparse.Namespace) -> int:
     if args.count < 2:
         raise InputError(f"--count must be >= 2, got {args.count}")
     path = make_dataset(
-        args.out, count=args.count, seed=args.seed, nav_count=args.nav_count, progress=not args.no_progress
+        args.out,
+        count=args.count,
+        seed=args.seed,
+        nav_count=args.nav_count,
+        source=args.source,
+        progress=not args.no_progress,
     )
     meta = json.loads((path.parent / "dataset.json").read_text())
     print(f"wrote {path} (train {meta['train']}, test {meta['test']}, val {meta['val']}, nav {meta['nav']})")
@@ -212,7 +228,7 @@ def run_eval(args: argparse.Namespace) -> int:
         thresholds=tuple(sorted({0.5, 0.99, float(args.threshold)})),
     )
     runner = OnnxSkelUnet(_model_path(args.model))
-    _, frees = load_map_folder(args.maps)
+    _, frees = load_map_folder(args.maps, args.glob)
     result = evaluate_maps(frees, runner, opts)
     result["model"] = str(runner.path)
     if args.json:

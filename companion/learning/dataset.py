@@ -32,9 +32,11 @@ __all__ = [
     "split_counts",
     "derived_seed",
     "DATASET_FILE",
+    "SOURCES",
 ]
 
 DATASET_FILE = "dataset.npz"
+SOURCES = ("dungeon", "indoor")
 NAV_COUNT = 250
 VAL_COUNT = 500
 TEST_FRACTION = 0.2
@@ -91,12 +93,13 @@ def _unpack(a: np.ndarray, size_px: int) -> np.ndarray:
     return np.unpackbits(a, axis=-1, count=size_px).astype(np.uint8)
 
 
-def _write_pngs(out_dir: Path, maps: np.ndarray, prefix: str) -> None:
+def _write_pngs(out_dir: Path, maps: np.ndarray, prefix: str, families: list[str] | None = None) -> None:
     import cv2
 
     out_dir.mkdir(parents=True, exist_ok=True)
     for i, m in enumerate(maps):
-        cv2.imwrite(str(out_dir / f"{prefix}_{i:05d}.png"), m.astype(np.uint8) * 255)
+        suffix = "" if families is None else f"_{families[i]}"
+        cv2.imwrite(str(out_dir / f"{prefix}_{i:05d}{suffix}.png"), m.astype(np.uint8) * 255)
 
 
 def make_dataset(
@@ -107,39 +110,57 @@ def make_dataset(
     nav_count: int = NAV_COUNT,
     val_count: int = VAL_COUNT,
     params: DungeonParams | None = None,
+    source: str = "dungeon",
     progress: bool = False,
 ) -> Path:
     """Generate the dataset (see module doc); returns the path of ``dataset.npz``.
 
-    The ``count`` maps come from ``generate_dungeons(count, seed=seed)``; the first 80 % train, the rest
-    test. Validation and navigation maps come from derived seeds and exclude any map equal to a
-    train/test map, so they are unseen.
+    ``source`` ``"dungeon"`` (the paper's): the ``count`` maps come from ``generate_dungeons(count,
+    seed=seed)``; ``"indoor"``: from ``companion.maps.indoor.generate_indoor_maps(count, seed=seed)``
+    (half dungeons, half other indoor families; ``params`` does not apply), and the PNG names end in the
+    map's family. The first 80 % train, the rest test. Validation and navigation maps come from derived
+    seeds and exclude any map equal to a train/test map, so they are unseen.
     """
     if nav_count < 0 or val_count < 0:
         raise InputError(f"nav_count and val_count must be >= 0, got {nav_count}, {val_count}")
+    if source not in SOURCES:
+        raise InputError(f"unknown dataset source {source!r}; known: {', '.join(SOURCES)}")
     p = DungeonParams() if params is None else params
+    if source == "indoor":
+        from companion.maps.indoor import SIZE_PX, generate_indoor_maps
+
+        p = DungeonParams(size_px=SIZE_PX)
+
+        def draw(n: int, s: int) -> tuple[np.ndarray, list[str]]:
+            return generate_indoor_maps(n, seed=s)
+    else:
+
+        def draw(n: int, s: int) -> tuple[np.ndarray, list[str]]:
+            return generate_dungeons(n, seed=s, params=p)[0], ["dungeon"] * n
+
     n_train, n_test = split_counts(count)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    maps, _ = generate_dungeons(count, seed=seed, params=p)
+    maps, families = draw(count, seed)
     seen = {m.tobytes() for m in maps}
 
-    def unseen(n: int, stream: int) -> np.ndarray:
+    def unseen(n: int, stream: int) -> tuple[np.ndarray, list[str]]:
         if n == 0:
-            return np.zeros((0, p.size_px, p.size_px), dtype=np.uint8)
-        extra, _ = generate_dungeons(2 * n + 16, seed=derived_seed(seed, stream), params=p)
-        keep = []
-        for m in extra:
+            return np.zeros((0, p.size_px, p.size_px), dtype=np.uint8), []
+        extra, extra_families = draw(2 * n + 16, derived_seed(seed, stream))
+        keep, keep_families = [], []
+        for m, family in zip(extra, extra_families, strict=True):
             key = m.tobytes()
             if key not in seen:
                 seen.add(key)
                 keep.append(m)
+                keep_families.append(family)
             if len(keep) == n:
                 break
-        return np.stack(keep)
+        return np.stack(keep), keep_families
 
-    val_maps = unseen(val_count, 1)
-    nav_maps = unseen(nav_count, 2)
+    val_maps, _ = unseen(val_count, 1)
+    nav_maps, nav_families = unseen(nav_count, 2)
     targets = zhang_suen_targets(maps, progress=progress, desc="zhang-suen targets")
     val_targets = zhang_suen_targets(val_maps)
     meta = {
@@ -151,8 +172,15 @@ def make_dataset(
         "nav": int(len(nav_maps)),
         "size_px": p.size_px,
         "target": "skimage.morphology.skeletonize(method='zhang') of the free space",
-        "generator": asdict(p),
+        "source": source,
     }
+    if source == "dungeon":
+        meta["generator"] = asdict(p)
+    else:
+        from companion.maps.indoor import DEFAULT_MIX
+
+        meta["mix"] = DEFAULT_MIX
+        meta["families"] = {f: families.count(f) for f in DEFAULT_MIX}
     path = out_dir / DATASET_FILE
     np.savez_compressed(
         path,
@@ -165,8 +193,9 @@ def make_dataset(
         nav_maps=_pack(nav_maps),
         size_px=np.array(p.size_px),
     )
-    _write_pngs(out_dir / "test", maps[n_train:], "test")
-    _write_pngs(out_dir / "nav", nav_maps, "nav")
+    tag = source == "indoor"  # indoor PNG names carry the family: test_00012_maze.png
+    _write_pngs(out_dir / "test", maps[n_train:], "test", families[n_train:] if tag else None)
+    _write_pngs(out_dir / "nav", nav_maps, "nav", nav_families if tag else None)
     (out_dir / "dataset.json").write_text(json.dumps(meta, indent=2))
     return path
 

@@ -55,8 +55,8 @@ class EvalOptions:
             raise InputError(f"k must be >= 1, got {self.k}")
 
 
-def load_map_folder(folder: Path) -> tuple[list[str], list[np.ndarray]]:
-    """(names, free masks bool (H, W)) of every ``*.png`` in ``folder``, sorted by name."""
+def load_map_folder(folder: Path, pattern: str = "*.png") -> tuple[list[str], list[np.ndarray]]:
+    """(names, free masks bool (H, W)) of the PNG maps in ``folder`` matching ``pattern``, sorted by name."""
     from companion.maps.grid import PAPER_RESOLUTION_M
     from companion.maps.io import load_map
     from companion.maps.resample import resample
@@ -64,9 +64,9 @@ def load_map_folder(folder: Path) -> tuple[list[str], list[np.ndarray]]:
     folder = Path(folder)
     if not folder.is_dir():
         raise MapFormatError(f"not a folder of maps: {folder}")
-    paths = sorted(folder.glob("*.png"))
+    paths = sorted(p for p in folder.glob(pattern) if p.suffix.lower() == ".png")
     if not paths:
-        raise MapFormatError(f"no .png maps in {folder}")
+        raise MapFormatError(f"no .png maps matching {pattern!r} in {folder}")
     frees = []
     for p in paths:
         grid = load_map(p)

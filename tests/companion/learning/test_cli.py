@@ -27,6 +27,10 @@ def test_dataset_make(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Non
     )
     assert "train 8, test 2" in capsys.readouterr().out
     assert (out / "dataset.npz").is_file() and len(list((out / "nav").glob("*.png"))) == 3
+    indoor = tmp_path / "indoor"
+    argv = ["dataset", "make", "--count", "10", "--seed", "3", "--out", str(indoor), "--source", "indoor"]
+    assert main([*argv, "--nav-count", "0", "--no-progress"]) == 0
+    assert json.loads((indoor / "dataset.json").read_text())["source"] == "indoor"
 
 
 @pytest.mark.parametrize("method", ["skelunet", "zhang-suen", "medial-axis"])
@@ -46,6 +50,11 @@ def test_skeleton_eval_json(map_dir: Path, capsys: pytest.CaptureFixture[str]) -
     assert res["n_maps"] == 4 and set(res["pixel"]) == {"0.5", "0.99"}
     assert 0.0 <= res["topology_agreement"] <= 1.0
     assert res["queries"]["pairs"] == 8 and res["queries"]["success_rate"]["astar"] > 0
+    # --glob picks some of the folder's maps (dungeon_00000.png … dungeon_00003.png).
+    assert main(["skeleton", "eval", "--maps", str(map_dir), "--glob", "*_0000[12].png", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["n_maps"] == 2
+    assert main(["skeleton", "eval", "--maps", str(map_dir), "--glob", "*_maze.png"]) == EXIT_BAD_INPUT
+    assert "no .png maps matching" in capsys.readouterr().err
 
 
 def test_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

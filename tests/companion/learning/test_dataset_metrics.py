@@ -36,6 +36,29 @@ def test_dataset_reproducible_and_consistent(tmp_path: Path) -> None:
     assert len(list((tmp_path / "a" / "nav").glob("*.png"))) == 6
 
 
+def test_indoor_source(tmp_path: Path) -> None:
+    """``source="indoor"``: the mixture of indoor families, with Zhang-Suen targets and the family in the
+    PNG names; the paper's dungeon source stays the default."""
+    from companion.errors import InputError
+    from companion.maps.indoor import FAMILIES
+
+    d = load_dataset(
+        make_dataset(tmp_path / "i", count=40, seed=3, nav_count=5, val_count=4, source="indoor")
+    )
+    assert d.meta["source"] == "indoor" and sum(d.meta["families"].values()) == 40
+    assert len([f for f, n in d.meta["families"].items() if n > 0]) >= 3
+    for m, t in zip(d.train_maps, d.train_targets, strict=True):
+        assert np.array_equal(t.astype(bool), zhang_suen(m == 0))
+    names = sorted(p.stem for p in (tmp_path / "i" / "test").glob("*.png"))
+    assert len(names) == 8 and all(n.split("_")[-1] in FAMILIES for n in names)
+    assert (
+        load_dataset(make_dataset(tmp_path / "d", count=4, seed=3, nav_count=0, val_count=0)).meta["source"]
+        == "dungeon"
+    )
+    with pytest.raises(InputError, match="source"):
+        make_dataset(tmp_path / "x", count=4, seed=3, source="castle")
+
+
 def test_corrupt_dataset(tmp_path: Path) -> None:
     (tmp_path / "dataset.npz").write_bytes(b"not a zip")
     with pytest.raises(MapFormatError, match="corrupt dataset"):
