@@ -78,11 +78,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     ev = sk_sub.add_parser(
         "eval", help="pixel scores, topology agreement and query success on a folder of maps"
     )
-    ev.add_argument("--maps", type=Path, required=True, help="folder of map PNGs (255 = obstacle)")
+    ev.add_argument("--maps", type=Path, required=True, help="folder of maps (PNG: 255 = obstacle)")
     ev.add_argument(
         "--glob",
         default="*.png",
-        help="which PNGs of the folder, e.g. '*_maze.png' for one family of an indoor dataset",
+        help="which map files of the folder (default '*.png'): e.g. '*_maze.png' for one family of an "
+        "indoor dataset, '*/*.yaml' for ROS maps, '*.map' for MovingAI grids",
     )
     ev.add_argument("--model", type=Path, help="SkelUnet .onnx (default: the shipped model)")
     ev.add_argument(

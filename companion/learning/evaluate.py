@@ -56,24 +56,26 @@ class EvalOptions:
 
 
 def load_map_folder(folder: Path, pattern: str = "*.png") -> tuple[list[str], list[np.ndarray]]:
-    """(names, free masks bool (H, W)) of the PNG maps in ``folder`` matching ``pattern``, sorted by name."""
+    """(names, free masks bool (H, W)) of the map files in ``folder`` matching ``pattern`` (any format
+    ``load_map`` reads: PNG, ROS YAML as ``'*/*.yaml'``, MovingAI ``.map``, ``.npy``), sorted by name,
+    resampled to the paper's 0.125 m/cell."""
     from companion.maps.grid import PAPER_RESOLUTION_M
-    from companion.maps.io import load_map
+    from companion.maps.io import MAP_SUFFIXES, load_map
     from companion.maps.resample import resample
 
     folder = Path(folder)
     if not folder.is_dir():
         raise MapFormatError(f"not a folder of maps: {folder}")
-    paths = sorted(p for p in folder.glob(pattern) if p.suffix.lower() == ".png")
+    paths = sorted(p for p in folder.glob(pattern) if p.is_file() and p.suffix.lower() in MAP_SUFFIXES)
     if not paths:
-        raise MapFormatError(f"no .png maps matching {pattern!r} in {folder}")
+        raise MapFormatError(f"no map files matching {pattern!r} in {folder}")
     frees = []
     for p in paths:
         grid = load_map(p)
         if abs(grid.resolution_m - PAPER_RESOLUTION_M) > 1e-12:
             grid = resample(grid, PAPER_RESOLUTION_M)
         frees.append(np.asarray(grid.free, dtype=bool))
-    return [p.name for p in paths], frees
+    return [str(p.relative_to(folder)) for p in paths], frees
 
 
 class _FixedSkeleton:

@@ -54,7 +54,18 @@ def test_skeleton_eval_json(map_dir: Path, capsys: pytest.CaptureFixture[str]) -
     assert main(["skeleton", "eval", "--maps", str(map_dir), "--glob", "*_0000[12].png", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["n_maps"] == 2
     assert main(["skeleton", "eval", "--maps", str(map_dir), "--glob", "*_maze.png"]) == EXIT_BAD_INPUT
-    assert "no .png maps matching" in capsys.readouterr().err
+    assert "no map files matching" in capsys.readouterr().err
+
+
+def test_skeleton_eval_reads_every_map_format(capsys: pytest.CaptureFixture[str]) -> None:
+    """The shared MovingAI grids and ROS maps (resampled to 0.125 m/cell) through ``--glob``."""
+    from tests.shared_data import SHARED_DATA
+
+    for folder, pattern, n in (("movingai", "room-*.map", 1), ("ros_maps", "*/*.yaml", 5)):
+        argv = ["skeleton", "eval", "--maps", str(SHARED_DATA / folder), "--glob", pattern, "--json"]
+        assert main([*argv, "--pairs-per-map", "0"]) == 0
+        res = json.loads(capsys.readouterr().out)
+        assert res["n_maps"] == n and 0.0 < res["pixel"]["0.5"]["f1"] <= 1.0
 
 
 def test_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
