@@ -53,6 +53,8 @@ class PlanConfig:
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise InputError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
+        if self.options.skelunet_model is not None and self.method != "skelunet":
+            raise InputError(f"--model is for --method skelunet, not {self.method!r}")
         for name, px, m in (("start", self.start_px, self.start_m), ("goal", self.goal_px, self.goal_m)):
             if (px is None) == (m is None):
                 raise InputError(f"give exactly one of --{name} X,Y and --{name}-m X,Y")
@@ -82,8 +84,10 @@ def _prepare(planner, grid: OccupancyGrid, cfg: PlanConfig) -> dict[str, float]:
     if cfg.roadmap_file.exists():
         t = time.perf_counter()
         rm = Roadmap.load(cfg.roadmap_file)
-        if rm.method != cfg.method:
-            raise InputError(f"roadmap {cfg.roadmap_file} was built with {rm.method!r}, not {cfg.method!r}")
+        if rm.method != planner.method_id:
+            raise InputError(
+                f"roadmap {cfg.roadmap_file} was built with {rm.method!r}, not {planner.method_id!r}"
+            )
         if rm.grid.shape != grid.shape or not np.array_equal(rm.grid.free, grid.free):
             raise InputError(f"roadmap {cfg.roadmap_file} was built for another map")
         planner.roadmap = rm
@@ -177,6 +181,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             maprm_samples=args.maprm_samples,
             seed=args.seed,
             smooth_clearance_px=args.smooth_clearance_px,
+            skelunet_model=None if args.model is None else Path(args.model),
         ),
         json_out=args.json,
         plot=None if args.plot is None else Path(args.plot),
@@ -209,6 +214,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--k", type=int, default=PlannerOptions.k, help="roadmap neighbours per vertex (default 6)"
     )
+    p.add_argument("--model", help="skelunet: an exported SkelUnet .onnx to use instead of the shipped model")
     p.add_argument("--no-repair", action="store_true", help="do not join broken roadmap components")
     p.add_argument("--maprm-samples", type=int, default=PlannerOptions.maprm_samples)
     p.add_argument("--seed", type=int, default=0, help="random seed (MAPRM sampling)")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Protocol
 
 import numpy as np
@@ -31,6 +32,7 @@ class PlannerOptions:
     maprm_samples: int = 400
     seed: int = 0
     smooth_clearance_px: float | None = None
+    skelunet_model: Path | None = None  # an exported SkelUnet .onnx for ``skelunet``; None: the shipped one
 
     def __post_init__(self) -> None:
         if self.k < 1:
@@ -39,6 +41,8 @@ class PlannerOptions:
             raise InputError(f"maprm samples must be at least 1, got {self.maprm_samples}")
         if self.smooth_clearance_px is not None and self.smooth_clearance_px < 0:
             raise InputError(f"smoothing clearance must be >= 0, got {self.smooth_clearance_px}")
+        if self.skelunet_model is not None and not Path(self.skelunet_model).is_file():
+            raise InputError(f"SkelUnet model not found: {self.skelunet_model}")
 
 
 @dataclass
@@ -77,6 +81,13 @@ class RoadmapPlanner:
         self.options = options
         self.roadmap: Roadmap | None = None
 
+    @property
+    def method_id(self) -> str:
+        """What a saved roadmap records as its method: the name, plus the model file for a SkelUnet
+        model other than the shipped one (``skelunet@my_model.onnx``)."""
+        model = self.options.skelunet_model
+        return self.name if self.name != "skelunet" or model is None else f"skelunet@{Path(model).name}"
+
     def prepare(self, grid: OccupancyGrid) -> dict[str, float]:
         from companion.roadmap.build import build_roadmap
         from companion.roadmap.maprm import build_maprm
@@ -87,9 +98,16 @@ class RoadmapPlanner:
                 grid, n_samples=o.maprm_samples, rng=np.random.default_rng(o.seed), k=o.k, repair=o.repair
             )
         else:
-            from companion.skeleton import get_skeletonizer
+            from companion.skeleton import Skeletonizer, get_skeletonizer
+            from companion.skeleton.skelunet import SkelUnetSkeletonizer
 
-            self.roadmap = build_roadmap(grid, get_skeletonizer(self.name), k=o.k, repair=o.repair)
+            skeletonizer: Skeletonizer
+            if self.name == "skelunet" and o.skelunet_model is not None:
+                skeletonizer = SkelUnetSkeletonizer(Path(o.skelunet_model))
+            else:
+                skeletonizer = get_skeletonizer(self.name)
+            self.roadmap = build_roadmap(grid, skeletonizer, k=o.k, repair=o.repair)
+            self.roadmap.method = self.method_id
         return dict(self.roadmap.timings_ms)
 
     def plan(self, start_rc: tuple[int, int], goal_rc: tuple[int, int]) -> PlanResult:

@@ -229,3 +229,27 @@ def test_negative_world_points_parse(capsys):
     rep = json.loads(out)
     assert rep["path_m"][0] == pytest.approx([-1.5, 0.0], abs=0.05)
     assert rep["path_m"][-1] == pytest.approx([1.5, 0.5], abs=0.05)
+
+
+def test_plan_with_another_skelunet_model(map_png, tmp_path, capsys):
+    """``--model`` swaps the SkelUnet graph; a saved roadmap records which model built it."""
+    from companion.skeleton.skelunet import MODELS_DIR
+
+    other = MODELS_DIR / "skelunet-paper.onnx"
+    rm_file = tmp_path / "rm.npz"
+    query = ["plan", "--map", str(map_png), "--start", "5,5", "--goal", "40,15", "--json"]
+    code, out, _ = _run([*query, "--model", str(other), "--roadmap", str(rm_file)], capsys)
+    assert code == 0 and json.loads(out)["path_px"][-1] == [40, 15]
+    from companion.roadmap.graph import Roadmap
+
+    assert Roadmap.load(rm_file).method == "skelunet@skelunet-paper.onnx"
+    code, _, err = _run([*query, "--roadmap", str(rm_file)], capsys)  # the shipped model: not this roadmap
+    assert code == 2 and "skelunet@skelunet-paper.onnx" in err
+    shipped = tmp_path / "shipped.npz"
+    assert _run([*query, "--roadmap", str(shipped)], capsys)[0] == 0
+    a, b = Roadmap.load(rm_file), Roadmap.load(shipped)
+    assert b.method == "skelunet" and not np.array_equal(a.vertices_rc, b.vertices_rc)  # the model ran
+    code, _, err = _run([*query, "--model", str(tmp_path / "none.onnx")], capsys)
+    assert code == 2 and "not found" in err
+    code, _, err = _run([*query, "--model", str(other), "--method", "astar"], capsys)
+    assert code == 2 and "--model is for --method skelunet" in err
