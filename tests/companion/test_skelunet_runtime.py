@@ -42,6 +42,22 @@ def test_quality_gate_f1_on_200_fresh_maps(runner: OnnxSkelUnet) -> None:
     assert scores.f1 >= 0.90, scores
 
 
+def test_indoor_model_quality_gate_on_200_fresh_indoor_maps(runner: OnnxSkelUnet) -> None:
+    """The shipped indoor model on fresh maps of the indoor mixture: F1 >= 0.80 (held-out 0.84), far
+    above the default model there (0.60), and still >= 0.90 on fresh dungeons."""
+    from companion.maps.indoor import generate_indoor_maps
+
+    indoor = OnnxSkelUnet(MODELS_DIR / "skelunet-indoor.onnx")
+    maps, _ = generate_indoor_maps(200, seed=GATE_SEED)
+    targets = zhang_suen_targets(maps)
+    f1 = pixel_scores(indoor.probability_batch(maps) * (maps == 0), targets, threshold=0.5).f1
+    default_f1 = pixel_scores(runner.probability_batch(maps) * (maps == 0), targets, threshold=0.5).f1
+    assert f1 >= 0.80 and f1 > default_f1 + 0.15, (f1, default_f1)
+    dungeons, _ = generate_dungeons(200, seed=GATE_SEED)
+    scores = pixel_scores(indoor.probability_batch(dungeons), zhang_suen_targets(dungeons), threshold=0.5)
+    assert scores.f1 >= 0.90, scores
+
+
 def test_skeletonizer_registered_and_inside_free_space() -> None:
     skel = get_skeletonizer("skelunet")
     assert skel.name == "skelunet"
