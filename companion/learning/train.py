@@ -169,8 +169,8 @@ def train(
     out.mkdir(parents=True, exist_ok=True)
     gen = seed_everything(cfg.seed)
     device = pick_device(cfg.device)
-    # channels-last: oneDNN's convolutions on 1-16 channels run 1.2-3.7x faster in it on this CPU
-    # (measured per training step, both architectures, batch 32 and 128)
+    # channels-last: oneDNN's convolutions on these 1-32-channel tensors run 1.35-4.6x faster in it on
+    # this CPU (benchmarks/bench_train_step.py: one Adam step, both architectures, batch 32 and 128)
     model = build_model(arch).to(device)
     model = model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]  # (missing from the stubs)
     opt = _make_optimizer(cfg, model.parameters())
