@@ -125,11 +125,14 @@ def make_dataset(
         raise InputError(f"nav_count and val_count must be >= 0, got {nav_count}, {val_count}")
     if source not in SOURCES:
         raise InputError(f"unknown dataset source {source!r}; known: {', '.join(SOURCES)}")
+    if source == "indoor" and params is not None:
+        raise InputError("dungeon params do not apply to the indoor source")
     p = DungeonParams() if params is None else params
+    size_px = p.size_px
     if source == "indoor":
         from companion.maps.indoor import SIZE_PX, generate_indoor_maps
 
-        p = DungeonParams(size_px=SIZE_PX)
+        size_px = SIZE_PX
 
         def draw(n: int, s: int) -> tuple[np.ndarray, list[str]]:
             return generate_indoor_maps(n, seed=s)
@@ -146,7 +149,7 @@ def make_dataset(
 
     def unseen(n: int, stream: int) -> tuple[np.ndarray, list[str]]:
         if n == 0:
-            return np.zeros((0, p.size_px, p.size_px), dtype=np.uint8), []
+            return np.zeros((0, size_px, size_px), dtype=np.uint8), []
         extra, extra_families = draw(2 * n + 16, derived_seed(seed, stream))
         keep, keep_families = [], []
         for m, family in zip(extra, extra_families, strict=True):
@@ -170,7 +173,7 @@ def make_dataset(
         "test": n_test,
         "val": int(len(val_maps)),
         "nav": int(len(nav_maps)),
-        "size_px": p.size_px,
+        "size_px": size_px,
         "target": "skimage.morphology.skeletonize(method='zhang') of the free space",
         "source": source,
     }
@@ -191,7 +194,7 @@ def make_dataset(
         val_maps=_pack(val_maps),
         val_targets=_pack(val_targets),
         nav_maps=_pack(nav_maps),
-        size_px=np.array(p.size_px),
+        size_px=np.array(size_px),
     )
     tag = source == "indoor"  # indoor PNG names carry the family: test_00012_maze.png
     _write_pngs(out_dir / "test", maps[n_train:], "test", families[n_train:] if tag else None)

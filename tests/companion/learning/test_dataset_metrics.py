@@ -40,6 +40,7 @@ def test_indoor_source(tmp_path: Path) -> None:
     """``source="indoor"``: the mixture of indoor families, with Zhang-Suen targets and the family in the
     PNG names; the paper's dungeon source stays the default."""
     from companion.errors import InputError
+    from companion.maps.dungeon import DungeonParams
     from companion.maps.indoor import FAMILIES
 
     d = load_dataset(
@@ -57,6 +58,8 @@ def test_indoor_source(tmp_path: Path) -> None:
     )
     with pytest.raises(InputError, match="source"):
         make_dataset(tmp_path / "x", count=4, seed=3, source="castle")
+    with pytest.raises(InputError, match="indoor"):
+        make_dataset(tmp_path / "x", count=4, seed=3, source="indoor", params=DungeonParams(size_px=32))
 
 
 def test_corrupt_dataset(tmp_path: Path) -> None:
