@@ -139,17 +139,14 @@ def join_fragments(
     skel = np.asarray(skeleton, dtype=bool).copy()
     free = np.asarray(free, dtype=bool)
     prob = np.asarray(prob, dtype=np.float64)
-    n_s, s_lab = cv2.connectedComponents(skel.view(np.uint8), connectivity=8)
     n_r, r_lab = cv2.connectedComponents(free.view(np.uint8), connectivity=8)
-    comp_region = np.zeros(n_s, dtype=np.int64)
-    comp_region[s_lab.ravel()] = r_lab.ravel()
-    per_region = np.bincount(comp_region[1:], minlength=n_r)
+    s_lab, comp_region, per_region = _pieces(skel, r_lab, n_r)
     for region in np.flatnonzero(per_region[1:] == 0) + 1:
         cell = np.unravel_index(int(np.argmax(np.where(r_lab == region, prob, -1.0))), prob.shape)
         skel[cell] = True
     if (per_region[1:] <= 1).all():
         return skel
-    sizes = np.bincount(s_lab.ravel(), minlength=n_s)
+    sizes = np.bincount(s_lab.ravel(), minlength=len(comp_region))
     # Drop specks, but never a region's largest piece.
     largest = np.zeros(n_r, dtype=np.int64)
     order = np.argsort(sizes[1:], kind="stable") + 1
@@ -173,15 +170,22 @@ def join_fragments(
         for allowed in (likely, band, None):
             split = pieces[r_lab] > 1
             _join_within(skel, s_lab, keep, prob, split if allowed is None else split & allowed)
-            n_s, s_lab = cv2.connectedComponents(skel.view(np.uint8), connectivity=8)
-            comp_region = np.zeros(n_s, dtype=np.int64)
-            comp_region[s_lab.ravel()] = r_lab.ravel()
-            pieces = np.bincount(comp_region[1:], minlength=n_r)
+            s_lab, comp_region, pieces = _pieces(skel, r_lab, n_r)
             if pieces.max(initial=0) <= 1:
                 break
             keep = pieces[comp_region] > 1
             keep[0] = False
     return skel
+
+
+def _pieces(skel: np.ndarray, r_lab: np.ndarray, n_r: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The skeleton's 8-connected pieces: (labels (H, W), free region of each label, pieces per region)."""
+    import cv2
+
+    n_s, s_lab = cv2.connectedComponents(skel.view(np.uint8), connectivity=8)
+    comp_region = np.zeros(n_s, dtype=np.int64)
+    comp_region[s_lab.ravel()] = r_lab.ravel()
+    return s_lab, comp_region, np.bincount(comp_region[1:], minlength=n_r)
 
 
 def _join_within(

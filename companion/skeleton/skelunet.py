@@ -451,9 +451,13 @@ class SkelUnetSkeletonizer:
         if max_wall_distance_cells == RANGE_FROM_MODEL:
             recorded = self.runner.meta.get("max_wall_distance_cells")
             max_wall_distance_cells = None if recorded is None else int(recorded)
-        elif max_wall_distance_cells is not None and not isinstance(max_wall_distance_cells, int):
+        elif max_wall_distance_cells is not None and (
+            isinstance(max_wall_distance_cells, bool)
+            or not isinstance(max_wall_distance_cells, int)
+            or max_wall_distance_cells < 0
+        ):
             raise InputError(
-                f"max_wall_distance_cells must be a cell count, {RANGE_FROM_MODEL!r} or None, "
+                f"max_wall_distance_cells must be a cell count >= 0, {RANGE_FROM_MODEL!r} or None, "
                 f"got {max_wall_distance_cells!r}"
             )
         self.max_wall_distance_cells: int | None = max_wall_distance_cells

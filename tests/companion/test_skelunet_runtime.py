@@ -204,5 +204,6 @@ def test_validity_range_overrides(tmp_path: Path) -> None:
     unknown = SkelUnetSkeletonizer(bare)
     unknown.skeletonize(free)
     assert unknown.max_wall_distance_cells is None and unknown.fallback_regions == 0
-    with pytest.raises(InputError, match="max_wall_distance_cells"):
-        SkelUnetSkeletonizer(max_wall_distance_cells="wide")
+    for bad in ("wide", -1, True):
+        with pytest.raises(InputError, match="max_wall_distance_cells"):
+            SkelUnetSkeletonizer(max_wall_distance_cells=bad)
