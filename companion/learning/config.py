@@ -19,7 +19,7 @@ __all__ = [
     "OPTIMIZERS",
 ]
 
-LOSSES = ("mse", "bce", "ws")
+LOSSES = ("mse", "bce", "ws", "f1")  # the paper's three, then a soft F1 over the batch
 OPTIMIZERS = ("adam", "sgd")
 DEVICES = ("auto", "cpu", "cuda")
 
@@ -50,8 +50,9 @@ class DatasetConfig:
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """One training run. ``loss``: mse | bce | ws (the paper's three); ``pos_weight`` scales the BCE term of
-    skeleton cells (1.0 = plain BCE); ``ws_c1`` the WS constant. The learning rate follows a cosine from
+    """One training run. ``loss``: mse | bce | ws (the paper's three) | f1 (soft F1 of the batch, for
+    fine-tuning); ``pos_weight`` scales the BCE term of skeleton cells (1.0 = plain BCE); ``ws_c1`` the WS
+    constant. The learning rate follows a cosine from
     ``lr`` to ``lr_final`` over ``epochs`` (``lr_final == lr``: constant, as in the paper).
 
     Optional: ``init_from``, a checkpoint whose weights start a new run (fresh optimizer and schedule);

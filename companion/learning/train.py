@@ -61,11 +61,14 @@ def pick_device(name: str) -> torch.device:
 
 
 def make_loss(cfg: TrainConfig, device: torch.device) -> Any:
-    """loss(logits, target) for the configured loss; all three are means over cells.
+    """loss(logits, target) for the configured loss; the paper's three are means over cells.
 
     - ``mse``: mean (t − y)², y = sigmoid(logits);
     - ``bce``: binary cross-entropy on the logits, skeleton cells weighted by ``pos_weight``;
-    - ``ws``: the paper's mean((1−t)(t−y)²/c1 + t(t−y)²/(1−c1)).
+    - ``ws``: the paper's mean((1−t)(t−y)²/c1 + t(t−y)²/(1−c1));
+    - ``f1``: 1 − soft F1 of the whole batch, 1 − 2Σyt / (Σy + Σt): the held-out score's own form (counts
+      summed over maps), with probabilities for decisions. It spends no capacity on making easy cells
+      confident, which a 1,462-parameter network runs short of; a fine-tuning loss (from a BCE start).
     """
     import torch
     from torch.nn import functional as F
@@ -83,6 +86,13 @@ def make_loss(cfg: TrainConfig, device: torch.device) -> Any:
             return (torch.sigmoid(logits) - t).square().mean()
 
         return mse
+    if cfg.loss == "f1":
+
+        def soft_f1(logits: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+            y = torch.sigmoid(logits)
+            return 1.0 - 2.0 * (y * t).sum() / (y.sum() + t.sum()).clamp_min(1e-6)
+
+        return soft_f1
     c1 = cfg.ws_c1
 
     def ws(logits: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
@@ -164,6 +174,10 @@ def train(
     from companion.skeleton.skelunet import build_model, count_parameters, get_arch
 
     torch.set_num_threads(cfg.threads)
+    # subnormal floats take a slow path on x86: a converged small net's gradients and Adam moments fall
+    # into that range, and an epoch of skelunet-paper slowed from 12 to 30 s; flushed to zero, a step is
+    # 2.4x faster on such weights (a no-op for the GPU)
+    torch.set_flush_denormal(True)
     arch = get_arch(cfg.arch)
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -46,6 +46,19 @@ def test_ws_loss_matches_formula() -> None:
     assert float(loss(logits, t)) == pytest.approx(float(expected))
 
 
+def test_f1_loss_is_one_minus_the_soft_f1_of_the_batch() -> None:
+    loss = make_loss(replace(load_config(CONFIG).train, loss="f1"), torch.device("cpu"))
+    logits = torch.tensor([[[0.0, 2.0], [-1.0, 0.5]], [[3.0, -2.0], [0.0, 0.0]]])
+    t = torch.tensor([[[1.0, 0.0], [0.0, 1.0]], [[1.0, 0.0], [0.0, 0.0]]])
+    y = torch.sigmoid(logits)
+    expected = 1 - 2 * (y * t).sum() / (y.sum() + t.sum())
+    assert float(loss(logits, t)) == pytest.approx(float(expected))
+    # confident and right → near 0; confident and wrong → near 1; it falls as the prediction improves
+    assert float(loss(torch.where(t > 0, 20.0, -20.0), t)) < 1e-6
+    assert float(loss(torch.where(t > 0, -20.0, 20.0), t)) > 1 - 1e-6
+    assert float(loss(torch.where(t > 0, 1.0, -1.0), t)) < float(loss(torch.zeros_like(t), t))
+
+
 @pytest.mark.parametrize("arch_name", sorted(ARCHITECTURES))
 def test_a_few_steps_lower_the_loss(arch_name: str) -> None:
     maps, _ = generate_dungeons(64, seed=11)
