@@ -42,6 +42,17 @@ def test_quality_gate_f1_on_200_fresh_maps(runner: OnnxSkelUnet) -> None:
     assert scores.f1 >= 0.90, scores
 
 
+def test_paper_size_model_matches_the_paper_on_200_fresh_maps() -> None:
+    """The shipped 1,462-parameter model at least matches the paper's F1 0.8792 (held-out 0.8890; these
+    200 maps 0.8957, other seeds 0.891-0.898; the previous stage-5 weights scored 0.8763 here)."""
+    paper = OnnxSkelUnet(MODELS_DIR / "skelunet-paper.onnx")
+    assert paper.arch.name == "skelunet-paper"
+    maps, _ = generate_dungeons(200, seed=GATE_SEED)
+    prob = paper.probability_batch(maps) * (maps == 0)
+    scores = pixel_scores(prob, zhang_suen_targets(maps), threshold=0.5)
+    assert scores.f1 >= 0.8792, scores
+
+
 def test_indoor_model_quality_gate_on_200_fresh_indoor_maps(runner: OnnxSkelUnet) -> None:
     """The shipped indoor model on fresh maps of the indoor mixture: F1 >= 0.80 (held-out 0.84), far
     above the default model there (0.60), and still >= 0.90 on fresh dungeons."""
