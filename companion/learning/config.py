@@ -52,8 +52,8 @@ class DatasetConfig:
 class TrainConfig:
     """One training run. ``loss``: mse | bce | ws (the paper's three) | f1 (soft F1 of the batch, for
     fine-tuning); ``pos_weight`` scales the BCE term of skeleton cells (1.0 = plain BCE); ``ws_c1`` the WS
-    constant. The learning rate follows a cosine from
-    ``lr`` to ``lr_final`` over ``epochs`` (``lr_final == lr``: constant, as in the paper).
+    constant. The learning rate follows a cosine from ``lr`` to ``lr_final`` over ``epochs``
+    (``lr_final == lr``: constant, as in the paper).
 
     Optional: ``init_from``, a checkpoint whose weights start a new run (fresh optimizer and schedule);
     ``teacher``, an exported SkelUnet ONNX graph whose probabilities are mixed into the targets
