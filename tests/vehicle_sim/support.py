@@ -78,7 +78,7 @@ class SimProcess:
 
 
 class Gcs:
-    """A pymavlink ground station that sends a 1 Hz heartbeat from a background thread."""
+    """A pymavlink ground station that sends a 2 Hz heartbeat from a background thread."""
 
     def __init__(self, url: str, *, heartbeat: bool = True, signing_key: bytes | None = None) -> None:
         self.conn = mavutil.mavlink_connection(
@@ -93,6 +93,10 @@ class Gcs:
         self.mav = self.conn.mav
         self._stop = threading.Event()
         self._hb: threading.Thread | None = None
+        # One MAVLink object is not thread-safe: with signing, parsing a packet raises the outgoing timestamp
+        # (read-max-write) while the heartbeat thread's pack increments it, and a lost update makes the next
+        # message reuse a timestamp, which the simulator rightly drops as a replay (a signed COMMAND_LONG
+        # went unanswered in ~1 of 12 runs). Packing and parsing both hold this lock.
         self._lock = threading.Lock()
         if heartbeat:
             self.start_heartbeat()
@@ -129,8 +133,12 @@ class Gcs:
             left = deadline - time.monotonic()
             if left <= 0:
                 return None
-            m = self.conn.recv_match(type=mtype, blocking=True, timeout=min(left, 0.5))
-            if m is not None and (cond is None or cond(m)):
+            with self._lock:  # parse what has arrived; wait outside the lock, so the heartbeat thread gets it
+                m = self.conn.recv_match(type=mtype, blocking=False)
+            if m is None:
+                time.sleep(min(left, 0.005))
+                continue
+            if cond is None or cond(m):
                 return m
 
     def wait_heartbeat(self, timeout_s: float = 10.0) -> object:
