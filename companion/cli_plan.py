@@ -181,7 +181,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             maprm_samples=args.maprm_samples,
             seed=args.seed,
             smooth_clearance_px=args.smooth_clearance_px,
-            skelunet_model=None if args.model is None else Path(args.model),
+            skelunet_model=args.model,  # PlannerOptions makes it a Path and checks it exists
         ),
         json_out=args.json,
         plot=None if args.plot is None else Path(args.plot),

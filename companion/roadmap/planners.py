@@ -41,8 +41,10 @@ class PlannerOptions:
             raise InputError(f"maprm samples must be at least 1, got {self.maprm_samples}")
         if self.smooth_clearance_px is not None and self.smooth_clearance_px < 0:
             raise InputError(f"smoothing clearance must be >= 0, got {self.smooth_clearance_px}")
-        if self.skelunet_model is not None and not Path(self.skelunet_model).is_file():
-            raise InputError(f"SkelUnet model not found: {self.skelunet_model}")
+        if self.skelunet_model is not None:
+            object.__setattr__(self, "skelunet_model", Path(self.skelunet_model))  # a str works too
+            if not self.skelunet_model.is_file():
+                raise InputError(f"SkelUnet model not found: {self.skelunet_model}")
 
 
 @dataclass
@@ -86,7 +88,7 @@ class RoadmapPlanner:
         """What a saved roadmap records as its method: the name, plus the model file for a SkelUnet
         model other than the shipped one (``skelunet@my_model.onnx``)."""
         model = self.options.skelunet_model
-        return self.name if self.name != "skelunet" or model is None else f"skelunet@{Path(model).name}"
+        return self.name if self.name != "skelunet" or model is None else f"skelunet@{model.name}"
 
     def prepare(self, grid: OccupancyGrid) -> dict[str, float]:
         from companion.roadmap.build import build_roadmap
@@ -103,7 +105,7 @@ class RoadmapPlanner:
 
             skeletonizer: Skeletonizer
             if self.name == "skelunet" and o.skelunet_model is not None:
-                skeletonizer = SkelUnetSkeletonizer(Path(o.skelunet_model))
+                skeletonizer = SkelUnetSkeletonizer(o.skelunet_model)
             else:
                 skeletonizer = get_skeletonizer(self.name)
             self.roadmap = build_roadmap(grid, skeletonizer, k=o.k, repair=o.repair)

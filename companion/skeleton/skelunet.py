@@ -412,9 +412,9 @@ def count_parameters(model: Any) -> int:
 # The validity range: a model's export records the largest chessboard distance from a free cell to the
 # nearest wall in its training maps (``max_wall_distance_cells`` in its metadata: 25 cells, 3.1 m, for
 # the two dungeon-trained shipped models, where 99 % of maps stay under 19; 32 for skelunet-indoor, whose
-# house rooms span the map). Free space wider than that is
-# outside what the network has seen: it extrapolates there (blobs in large halls), so the runtime
-# skeletonizer gives such regions the Zhang-Suen skeleton, the network's own target, instead.
+# house rooms span the map). Free space wider than that is outside what the network has seen: it
+# extrapolates there (blobs in large halls), so the runtime skeletonizer gives such regions the Zhang-Suen
+# skeleton, the network's own target, instead.
 RANGE_FROM_MODEL = "model"
 
 

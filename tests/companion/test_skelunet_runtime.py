@@ -25,6 +25,18 @@ def runner() -> OnnxSkelUnet:
     return OnnxSkelUnet(DEFAULT_MODEL_PATH)
 
 
+@pytest.fixture(scope="module")
+def gate_dungeons() -> tuple[np.ndarray, np.ndarray]:
+    """200 fresh dungeons and their Zhang-Suen targets, shared by the quality gates."""
+    maps, _ = generate_dungeons(200, seed=GATE_SEED)
+    return maps, zhang_suen_targets(maps)
+
+
+def _f1(model: OnnxSkelUnet, maps: np.ndarray, targets: np.ndarray) -> float:
+    """Raw network F1 at 0.5 over free cells, as ``skeleton eval`` scores it."""
+    return pixel_scores(model.probability_batch(maps) * (maps == 0), targets, threshold=0.5).f1
+
+
 def test_shipped_model_and_card() -> None:
     card = json.loads((MODELS_DIR / "model_card.json").read_text())
     for entry in card["models"]:
@@ -34,26 +46,19 @@ def test_shipped_model_and_card() -> None:
     assert card["models"][0]["file"] == DEFAULT_MODEL_PATH.name
 
 
-def test_quality_gate_f1_on_200_fresh_maps(runner: OnnxSkelUnet) -> None:
-    maps, _ = generate_dungeons(200, seed=GATE_SEED)
-    targets = zhang_suen_targets(maps)
-    prob = runner.probability_batch(maps)
-    scores = pixel_scores(prob * (maps == 0), targets, threshold=0.5)
-    assert scores.f1 >= 0.90, scores
+def test_quality_gate_f1_on_200_fresh_maps(runner: OnnxSkelUnet, gate_dungeons) -> None:
+    assert _f1(runner, *gate_dungeons) >= 0.90
 
 
-def test_paper_size_model_matches_the_paper_on_200_fresh_maps() -> None:
+def test_paper_size_model_matches_the_paper_on_200_fresh_maps(gate_dungeons) -> None:
     """The shipped 1,462-parameter model at least matches the paper's F1 0.8792 (held-out 0.8890; these
     200 maps 0.8957, other seeds 0.891-0.898; the previous stage-5 weights scored 0.8763 here)."""
     paper = OnnxSkelUnet(MODELS_DIR / "skelunet-paper.onnx")
     assert paper.arch.name == "skelunet-paper"
-    maps, _ = generate_dungeons(200, seed=GATE_SEED)
-    prob = paper.probability_batch(maps) * (maps == 0)
-    scores = pixel_scores(prob, zhang_suen_targets(maps), threshold=0.5)
-    assert scores.f1 >= 0.8792, scores
+    assert _f1(paper, *gate_dungeons) >= 0.8792
 
 
-def test_indoor_model_quality_gate_on_200_fresh_indoor_maps(runner: OnnxSkelUnet) -> None:
+def test_indoor_model_quality_gate_on_200_fresh_indoor_maps(runner: OnnxSkelUnet, gate_dungeons) -> None:
     """The shipped indoor model on fresh maps of the indoor mixture: F1 >= 0.80 (held-out 0.84), far
     above the default model there (0.60), and still >= 0.90 on fresh dungeons."""
     from companion.maps.indoor import generate_indoor_maps
@@ -61,12 +66,9 @@ def test_indoor_model_quality_gate_on_200_fresh_indoor_maps(runner: OnnxSkelUnet
     indoor = OnnxSkelUnet(MODELS_DIR / "skelunet-indoor.onnx")
     maps, _ = generate_indoor_maps(200, seed=GATE_SEED)
     targets = zhang_suen_targets(maps)
-    f1 = pixel_scores(indoor.probability_batch(maps) * (maps == 0), targets, threshold=0.5).f1
-    default_f1 = pixel_scores(runner.probability_batch(maps) * (maps == 0), targets, threshold=0.5).f1
+    f1, default_f1 = _f1(indoor, maps, targets), _f1(runner, maps, targets)
     assert f1 >= 0.80 and f1 > default_f1 + 0.15, (f1, default_f1)
-    dungeons, _ = generate_dungeons(200, seed=GATE_SEED)
-    scores = pixel_scores(indoor.probability_batch(dungeons), zhang_suen_targets(dungeons), threshold=0.5)
-    assert scores.f1 >= 0.90, scores
+    assert _f1(indoor, *gate_dungeons) >= 0.90
 
 
 def test_skeletonizer_registered_and_inside_free_space() -> None:
