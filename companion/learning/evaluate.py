@@ -5,7 +5,7 @@ the ONNX fast path, and three things are measured:
 
 1. pixel scores of the raw probabilities at each threshold (per-map mean TP, FP, TN, FN; precision,
    recall, F1), as in the paper's tables, and of the runtime skeleton (threshold 0.5 + the fragment
-   join of ``companion.skeleton.inference.join_fragments``, row ``0.5+join``);
+   join of ``companion.skeleton.join.join_fragments``, row ``0.5+join``);
 2. topology agreement: the share of maps whose predicted skeleton has, in every free region, as many
    connected components as the target, for the runtime skeleton and for the raw threshold;
 3. query success: on random start/goal pairs of free cells, the share that the SkelUnet roadmap
@@ -25,7 +25,7 @@ import numpy as np
 from companion.errors import InputError, MapFormatError, NoPathError
 from companion.learning.metrics import pixel_scores, topology_agrees
 from companion.skeleton.classic import zhang_suen
-from companion.skeleton.inference import join_fragments
+from companion.skeleton.join import join_fragments
 
 __all__ = ["EvalOptions", "load_map_folder", "evaluate_maps", "format_report"]
 

@@ -468,7 +468,7 @@ class SkelUnetSkeletonizer:
 
     def skeletonize(self, free: np.ndarray) -> np.ndarray:
         """Cells with probability >= ``threshold``; with ``join``, one piece per free region
-        (``inference.join_fragments``), as the Zhang-Suen target has; too-wide regions: Zhang-Suen."""
+        (``join.join_fragments``), as the Zhang-Suen target has; too-wide regions: Zhang-Suen."""
         free = check_free_mask(free)
         prob = self.runner.probability(free)
         skel = (prob >= self.threshold) & free
@@ -481,7 +481,7 @@ class SkelUnetSkeletonizer:
             skel[wide_mask] = zhang_suen(free & wide_mask)[wide_mask]
         if not self.join:
             return skel
-        from companion.skeleton.inference import join_fragments
+        from companion.skeleton.join import join_fragments
 
         return join_fragments(skel, prob, free)
 

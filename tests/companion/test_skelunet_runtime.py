@@ -128,7 +128,7 @@ def test_runtime_does_not_import_torch() -> None:
 
 
 def test_join_fragments_hand_built() -> None:
-    from companion.skeleton.inference import join_fragments
+    from companion.skeleton.join import join_fragments
 
     free = np.zeros((9, 20), dtype=bool)
     free[1:8, 1:12] = True  # region A
@@ -150,7 +150,7 @@ def test_join_fragments_without_a_ridge(gap: str) -> None:
     """Pieces with no probability at all between them are still joined (the later, wider passes)."""
     import cv2
 
-    from companion.skeleton.inference import join_fragments
+    from companion.skeleton.join import join_fragments
 
     free = np.zeros((32, 32), dtype=bool)
     free[1:31, 1:31] = True
