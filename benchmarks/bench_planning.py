@@ -18,8 +18,8 @@ from timing import median_ms  # benchmarks/timing.py, beside this script
 
 from companion.maps.dungeon import DungeonParams, generate_dungeons
 from companion.maps.grid import OccupancyGrid
+from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.roadmap.build import build_roadmap
-from companion.roadmap.graph import free_regions
 from companion.roadmap.grid_astar import grid_astar, pyastar2d_path
 from companion.roadmap.maprm import build_maprm
 from companion.skeleton import ZhangSuenSkeletonizer, get_skeletonizer
@@ -28,7 +28,7 @@ Query = tuple[tuple[int, int], tuple[int, int]]
 
 
 def _queries(grid: OccupancyGrid, n: int, rng: np.random.Generator) -> list[Query]:
-    labels, _ = free_regions(grid.free)
+    labels, _ = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
     biggest = np.argmax(np.bincount(labels.ravel())[1:]) + 1
     cells = np.argwhere(labels == biggest)
     pick = cells[rng.integers(0, len(cells), size=(n, 2))]

@@ -163,7 +163,7 @@ def run_demo(out_dir: Path, *, map_path: Path = DEFAULT_MAP) -> list[dict]:
             print(f"{method:>11}: skipped ({exc})")
             continue
         cells = np.rint(res.path_rc).astype(int)
-        roadmap = getattr(planner, "roadmap", None)
+        roadmap = planner.roadmap
         rows.append(
             {
                 "method": method,

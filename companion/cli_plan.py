@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -13,7 +12,6 @@ import numpy as np
 
 from companion.errors import InputError, NoPathError
 from companion.maps.grid import OccupancyGrid
-from companion.roadmap.graph import Roadmap
 from companion.roadmap.planners import METHODS, PlannerOptions, PlanResult, make_planner
 
 __all__ = ["add_commands", "PlanConfig", "run_plan", "parse_point"]
@@ -75,29 +73,6 @@ def _cell(
         raise InputError(f"{what}: {exc}") from None
 
 
-def _prepare(planner, grid: OccupancyGrid, cfg: PlanConfig) -> dict[str, float]:
-    """Build the planner's roadmap, or reuse the one saved in ``cfg.roadmap_file`` for this very map."""
-    from companion.roadmap.planners import RoadmapPlanner
-
-    if cfg.roadmap_file is None or not isinstance(planner, RoadmapPlanner):
-        return planner.prepare(grid)
-    if cfg.roadmap_file.exists():
-        t = time.perf_counter()
-        rm = Roadmap.load(cfg.roadmap_file)
-        if rm.method != planner.method_id:
-            raise InputError(
-                f"roadmap {cfg.roadmap_file} was built with {rm.method!r}, not {planner.method_id!r}"
-            )
-        if rm.grid.shape != grid.shape or not np.array_equal(rm.grid.free, grid.free):
-            raise InputError(f"roadmap {cfg.roadmap_file} was built for another map")
-        planner.roadmap = rm
-        return {"roadmap_load": (time.perf_counter() - t) * 1e3}
-    timings = planner.prepare(grid)
-    assert planner.roadmap is not None
-    planner.roadmap.save(cfg.roadmap_file)
-    return timings
-
-
 def run_plan(cfg: PlanConfig) -> tuple[dict, PlanResult | None, int]:
     """Plan one query. Returns (the JSON report, the result or None, the exit code)."""
     t0 = time.perf_counter()
@@ -108,9 +83,9 @@ def run_plan(cfg: PlanConfig) -> tuple[dict, PlanResult | None, int]:
     start = _cell(grid, cfg.start_px, cfg.start_m, "start")
     goal = _cell(grid, cfg.goal_px, cfg.goal_m, "goal")
     planner = make_planner(cfg.method, cfg.options)
-    timings = {"load": t_load, **_prepare(planner, grid, cfg)}
+    timings = {"load": t_load, **planner.prepare(grid, roadmap_file=cfg.roadmap_file)}
     report: dict = {"method": cfg.method, "start_px": [start[1], start[0]], "goal_px": [goal[1], goal[0]]}
-    roadmap = getattr(planner, "roadmap", None)
+    roadmap = planner.roadmap
     report["vertices"] = roadmap.vertex_count if roadmap is not None else 0
     report["edges"] = roadmap.edge_count if roadmap is not None else 0
     try:
@@ -196,8 +171,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             f"roadmap {report['vertices']} vertices, {report['edges']} edges"
         )
         print("timings (ms): " + ", ".join(f"{k} {v:.3f}" for k, v in report["timings_ms"].items()))
-    if code == 3:
-        print(f"no path: {report['reason']}", file=sys.stderr)
+    if report["status"] == "no_path":  # the JSON report is out; companion.cli gives the line and exit code
+        raise NoPathError(report["reason"])
     return code
 
 

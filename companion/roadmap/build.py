@@ -8,7 +8,8 @@ import numpy as np
 
 from companion.errors import InputError
 from companion.maps.grid import OccupancyGrid
-from companion.roadmap.graph import DEFAULT_K, Roadmap, free_regions, knn_edges
+from companion.maps.regions import PATH_CONNECTIVITY, free_regions
+from companion.roadmap.graph import DEFAULT_K, Roadmap, knn_edges
 from companion.roadmap.polygons import obstacle_polygons
 from companion.roadmap.repair import repair_roadmap
 from companion.skeleton.base import Skeletonizer
@@ -109,7 +110,7 @@ def roadmap_from_vertices(
     edges, _ = knn_edges(vertices_rc, grid.occupied, k)
     timings["graph"] = _lap(t)
     report: dict[str, int] = {}
-    regions = free_regions(grid.free)
+    regions = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
     if repair:
         t = time.perf_counter()
         vertices_rc, edges, report = repair_roadmap(grid.free, regions[0], vertices_rc, edges)

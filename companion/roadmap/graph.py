@@ -18,28 +18,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from companion.errors import InputError, MapFormatError, NoPathError
 from companion.maps.grid import OccupancyGrid
+from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.roadmap.collision import segment_collides, segments_collide
 from companion.roadmap.components import component_ids
+from companion.roadmap.grid_astar import grid_astar
 
-__all__ = ["Roadmap", "RoadmapPath", "knn_edges", "free_regions", "check_query", "DEFAULT_K"]
+__all__ = ["Roadmap", "RoadmapPath", "knn_edges", "check_query", "DEFAULT_K"]
 
 DEFAULT_K = 6
 # Up to this length (cells) a single segment is checked faster in plain Python than by the array kernel.
 _SCALAR_CHECK_MAX_PX = 24.0
 _BRUTE_FORCE_MAX_VERTICES = 1024
-_FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
-
-
-def free_regions(free: np.ndarray) -> tuple[np.ndarray, int]:
-    """Label the free space's regions, 4-connected, since no segment may pass between two occupied cells
-    that touch at a corner. Returns (labels int32 (H, W) with 0 = not free, count)."""
-    labels, count = ndimage.label(free, structure=_FOUR_CONNECTED)
-    return labels.astype(np.int32, copy=False), int(count)
 
 
 def knn_edges(vertices_rc: np.ndarray, occupied: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -71,7 +64,8 @@ def check_query(
     grid: OccupancyGrid, labels: np.ndarray, start_rc: tuple[int, int], goal_rc: tuple[int, int]
 ) -> tuple[tuple[int, int], tuple[int, int]]:
     """Validate a query's cells: on the map (else InputError), free and in one free region (else
-    NoPathError with the reason). ``labels`` from :func:`free_regions`. Returns the cells as int tuples."""
+    NoPathError with the reason). ``labels``: the grid's free regions, 4-connected
+    (``companion.maps.regions``, :data:`PATH_CONNECTIVITY`). Returns the cells as int tuples."""
     cells = []
     h, w = grid.shape
     for cell, what in ((start_rc, "start"), (goal_rc, "goal")):
@@ -131,7 +125,11 @@ class Roadmap:
         self.repair_report = dict(repair_report or {})
         self.obstacles = obstacles  # shapely polygons (image frame) when built with polygons=True
         self._occupied = grid.occupied
-        self._labels, self.region_count = free_regions(grid.free) if region_labels is None else region_labels
+        self._labels, self.region_count = (
+            free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
+            if region_labels is None
+            else region_labels
+        )
         self.vertex_region = (
             self._labels[self.vertices_rc[:, 0], self.vertices_rc[:, 1]]
             if len(self.vertices_rc)
@@ -246,8 +244,6 @@ class Roadmap:
                 break
             k *= 4
         # Nobody in sight: walk the grid to the nearest vertex of the region.
-        from companion.roadmap.grid_astar import grid_astar
-
         in_region = np.flatnonzero(self.vertex_region == region)
         if in_region.size == 0:
             raise NoPathError(f"the roadmap has no vertex in the free region of the {what}")

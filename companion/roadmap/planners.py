@@ -2,7 +2,14 @@
 
 ``skelunet`` and ``zhang-suen`` are the paper's one-shot-sampling roadmaps with a learned or a classic
 skeleton; ``maprm`` is the medial-axis PRM; ``astar`` is 8-connected grid A* without corner cutting.
-A planner is prepared once for a map (roadmaps are multi-query) and then answers queries.
+A planner is prepared once for a map (roadmaps are multi-query) and then answers any number of queries:
+the daemon holds one for a whole flight and replans on it, the CLI plans one query, the benchmarks many.
+
+Example
+-------
+>>> planner = make_planner("zhang-suen")                        # doctest: +SKIP
+>>> timings_ms = planner.prepare(grid, roadmap_file=Path("rm.npz"))  # built and saved, or loaded
+>>> result = planner.plan((10, 12), (50, 40))                     # (row, col) cells
 """
 
 from __future__ import annotations
@@ -10,29 +17,55 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from companion.errors import InputError
 from companion.maps.grid import OccupancyGrid
-from companion.roadmap.graph import DEFAULT_K, Roadmap, check_query, free_regions
+from companion.maps.regions import PATH_CONNECTIVITY, free_regions
+from companion.roadmap.build import build_roadmap
+from companion.roadmap.graph import DEFAULT_K, Roadmap, check_query
+from companion.roadmap.grid_astar import grid_astar
+from companion.roadmap.maprm import DEFAULT_SAMPLES, build_maprm
+from companion.roadmap.smoothing import shortcut_smooth
+from companion.skeleton.classic import ZhangSuenSkeletonizer
+from companion.skeleton.skelunet import SkelUnetSkeletonizer
 
-__all__ = ["Planner", "PlanResult", "PlannerOptions", "make_planner", "METHODS"]
+__all__ = [
+    "Planner",
+    "PlanResult",
+    "PlannerOptions",
+    "make_planner",
+    "METHODS",
+    "SkelUnetPlanner",
+    "ZhangSuenPlanner",
+    "MaprmPlanner",
+    "GridAStarPlanner",
+]
 
-METHODS = ("skelunet", "zhang-suen", "astar", "maprm")
 
-
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class PlannerOptions:
-    """Options shared by the planners."""
+    """Options shared by the planners (each reads the ones it uses). The CLI's flags come from here."""
 
-    k: int = DEFAULT_K
-    repair: bool = True
-    maprm_samples: int = 400
-    seed: int = 0
-    smooth_clearance_px: float | None = None
-    skelunet_model: Path | None = None  # an exported SkelUnet .onnx for ``skelunet``; None: the shipped one
+    k: int = field(default=DEFAULT_K, metadata={"help": "roadmap neighbours per vertex"})
+    repair: bool = field(
+        default=True, metadata={"help": "do not join broken roadmap components", "flag": "--no-repair"}
+    )
+    maprm_samples: int = field(default=DEFAULT_SAMPLES, metadata={"help": "maprm: uniform samples retracted"})
+    seed: int = field(default=0, metadata={"help": "random seed (MAPRM sampling)"})
+    smooth_clearance_px: float | None = field(
+        default=None,
+        metadata={"help": "also report a shortcut-smoothed path keeping this clearance (cells)"},
+    )
+    skelunet_model: Path | None = field(
+        default=None,
+        metadata={
+            "help": "skelunet: an exported SkelUnet .onnx to use instead of the shipped model",
+            "flag": "--model",
+        },
+    )
 
     def __post_init__(self) -> None:
         if self.k < 1:
@@ -61,56 +94,70 @@ class PlanResult:
     smoothed_length_px: float | None = None
 
 
+@runtime_checkable
 class Planner(Protocol):
-    """``prepare(grid)`` once, then ``plan(start_rc, goal_rc)`` for each query."""
+    """``prepare(grid)`` once per map, then ``plan(start_rc, goal_rc)`` for each query.
+
+    Attributes
+    ----------
+    name : the ``--method`` name.
+    method_id : what a saved roadmap records as its method: the name, or ``skelunet@model.onnx`` for a
+        SkelUnet model other than the shipped one.
+    roadmap : the roadmap :meth:`prepare` built or loaded; None for grid A* (and before ``prepare``).
+    """
 
     name: str
+    method_id: str
+    roadmap: Roadmap | None
 
-    def prepare(self, grid: OccupancyGrid) -> dict[str, float]: ...
+    def prepare(self, grid: OccupancyGrid, *, roadmap_file: Path | None = None) -> dict[str, float]:
+        """Get ready to plan on ``grid``; returns the stage timings in ms.
 
-    def plan(self, start_rc: tuple[int, int], goal_rc: tuple[int, int]) -> PlanResult: ...
+        With ``roadmap_file``: load it if it exists and check it was built by this ``method_id`` for this
+        very grid (else InputError), or build the roadmap and save it there. Grid A* has no roadmap and
+        ignores the file."""
+        ...
+
+    def plan(self, start_rc: tuple[int, int], goal_rc: tuple[int, int]) -> PlanResult:
+        """The path between two cells (row, col); NoPathError when there is none."""
+        ...
 
 
 def _length(path_rc: np.ndarray) -> float:
     return float(np.hypot(*np.diff(path_rc, axis=0).T).sum()) if len(path_rc) > 1 else 0.0
 
 
-class RoadmapPlanner:
-    """A skeleton roadmap (skelunet, zhang-suen) or MAPRM; ``roadmap`` is set by :meth:`prepare`."""
+class _RoadmapPlanner:
+    """What the roadmap planners share: the roadmap file, queries and smoothing; subclasses build."""
 
-    def __init__(self, name: str, options: PlannerOptions) -> None:
-        self.name = name
+    name: str
+
+    def __init__(self, options: PlannerOptions) -> None:
         self.options = options
+        self.method_id = self.name
         self.roadmap: Roadmap | None = None
 
-    @property
-    def method_id(self) -> str:
-        """What a saved roadmap records as its method: the name, plus the model file for a SkelUnet
-        model other than the shipped one (``skelunet@my_model.onnx``)."""
-        model = self.options.skelunet_model
-        return self.name if self.name != "skelunet" or model is None else f"skelunet@{model.name}"
+    def _build(self, grid: OccupancyGrid) -> Roadmap:
+        raise NotImplementedError
 
-    def prepare(self, grid: OccupancyGrid) -> dict[str, float]:
-        from companion.roadmap.build import build_roadmap
-        from companion.roadmap.maprm import build_maprm
-
-        o = self.options
-        if self.name == "maprm":
-            self.roadmap = build_maprm(
-                grid, n_samples=o.maprm_samples, rng=np.random.default_rng(o.seed), k=o.k, repair=o.repair
-            )
-        else:
-            from companion.skeleton import Skeletonizer, get_skeletonizer
-            from companion.skeleton.skelunet import SkelUnetSkeletonizer
-
-            skeletonizer: Skeletonizer
-            if self.name == "skelunet" and o.skelunet_model is not None:
-                skeletonizer = SkelUnetSkeletonizer(o.skelunet_model)
-            else:
-                skeletonizer = get_skeletonizer(self.name)
-            self.roadmap = build_roadmap(grid, skeletonizer, k=o.k, repair=o.repair)
-            self.roadmap.method = self.method_id
-        return dict(self.roadmap.timings_ms)
+    def prepare(self, grid: OccupancyGrid, *, roadmap_file: Path | None = None) -> dict[str, float]:
+        if roadmap_file is not None and roadmap_file.exists():
+            t = time.perf_counter()
+            rm = Roadmap.load(roadmap_file)
+            if rm.method != self.method_id:
+                raise InputError(
+                    f"roadmap {roadmap_file} was built with {rm.method!r}, not {self.method_id!r}"
+                )
+            if rm.grid.shape != grid.shape or not np.array_equal(rm.grid.free, grid.free):
+                raise InputError(f"roadmap {roadmap_file} was built for another map")
+            self.roadmap = rm
+            return {"roadmap_load": (time.perf_counter() - t) * 1e3}
+        rm = self._build(grid)
+        rm.method = self.method_id
+        self.roadmap = rm
+        if roadmap_file is not None:
+            rm.save(roadmap_file)
+        return dict(rm.timings_ms)
 
     def plan(self, start_rc: tuple[int, int], goal_rc: tuple[int, int]) -> PlanResult:
         if self.roadmap is None:
@@ -124,23 +171,61 @@ class RoadmapPlanner:
         return result
 
 
+class SkelUnetPlanner(_RoadmapPlanner):
+    """The paper's roadmap on the learned skeleton (the shipped ONNX model or ``options.skelunet_model``)."""
+
+    name = "skelunet"
+
+    def __init__(self, options: PlannerOptions) -> None:
+        super().__init__(options)
+        model = options.skelunet_model
+        if model is not None:
+            self.method_id = f"skelunet@{model.name}"
+
+    def _build(self, grid: OccupancyGrid) -> Roadmap:
+        o = self.options
+        return build_roadmap(grid, SkelUnetSkeletonizer(o.skelunet_model), k=o.k, repair=o.repair)
+
+
+class ZhangSuenPlanner(_RoadmapPlanner):
+    """The paper's roadmap on the classic Zhang-Suen skeleton (the network's training target)."""
+
+    name = "zhang-suen"
+
+    def _build(self, grid: OccupancyGrid) -> Roadmap:
+        return build_roadmap(grid, ZhangSuenSkeletonizer(), k=self.options.k, repair=self.options.repair)
+
+
+class MaprmPlanner(_RoadmapPlanner):
+    """The medial-axis PRM baseline: ``options.maprm_samples`` samples drawn with ``options.seed``."""
+
+    name = "maprm"
+
+    def _build(self, grid: OccupancyGrid) -> Roadmap:
+        o = self.options
+        rng = np.random.default_rng(o.seed)
+        return build_maprm(grid, n_samples=o.maprm_samples, rng=rng, k=o.k, repair=o.repair)
+
+
 class GridAStarPlanner:
-    """8-connected grid A*, octile heuristic, no corner cutting."""
+    """8-connected grid A*, octile heuristic, no corner cutting; no roadmap (``roadmap`` stays None)."""
 
     name = "astar"
 
     def __init__(self, options: PlannerOptions) -> None:
         self.options = options
+        self.method_id = self.name
+        self.roadmap: Roadmap | None = None
         self.grid: OccupancyGrid | None = None
+        self._labels = np.zeros((0, 0), dtype=np.int32)
 
-    def prepare(self, grid: OccupancyGrid) -> dict[str, float]:
+    def prepare(self, grid: OccupancyGrid, *, roadmap_file: Path | None = None) -> dict[str, float]:
+        """Label the free regions (a query across two fails at once); ``roadmap_file`` is ignored."""
         self.grid = grid
-        self._labels, _ = free_regions(grid.free)
+        self._labels, _ = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
         return {}
 
     def plan(self, start_rc: tuple[int, int], goal_rc: tuple[int, int]) -> PlanResult:
-        from companion.roadmap.grid_astar import grid_astar
-
         if self.grid is None:
             raise RuntimeError("prepare(grid) must be called before plan()")
         t = time.perf_counter()
@@ -155,19 +240,21 @@ class GridAStarPlanner:
 def _smooth(result: PlanResult, free: np.ndarray, options: PlannerOptions) -> None:
     if options.smooth_clearance_px is None:
         return
-    from companion.roadmap.smoothing import shortcut_smooth
-
     t = time.perf_counter()
     result.smoothed_rc = shortcut_smooth(free, result.path_rc, min_clearance_px=options.smooth_clearance_px)
     result.smoothed_length_px = _length(result.smoothed_rc)
     result.timings_ms["smoothing"] = (time.perf_counter() - t) * 1e3
 
 
+_PLANNERS: dict[str, type[SkelUnetPlanner | ZhangSuenPlanner | MaprmPlanner | GridAStarPlanner]] = {
+    cls.name: cls for cls in (SkelUnetPlanner, ZhangSuenPlanner, GridAStarPlanner, MaprmPlanner)
+}
+METHODS: tuple[str, ...] = tuple(_PLANNERS)
+
+
 def make_planner(method: str, options: PlannerOptions | None = None) -> Planner:
-    """The planner behind ``--method``."""
-    opts = PlannerOptions() if options is None else options
-    if method not in METHODS:
+    """The planner behind ``--method`` (one of :data:`METHODS`), not yet prepared."""
+    cls = _PLANNERS.get(method)
+    if cls is None:
         raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
-    if method == "astar":
-        return GridAStarPlanner(opts)
-    return RoadmapPlanner(method, opts)
+    return cls(PlannerOptions() if options is None else options)

@@ -6,7 +6,7 @@ import pytest
 
 from companion.cli import main
 from companion.maps.dungeon import DungeonParams, generate_dungeons
-from companion.roadmap.graph import free_regions
+from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 
 
 def test_deterministic_from_the_seed():
@@ -28,7 +28,7 @@ def test_distribution_matches_the_paper():
     widths = np.array([c[0] for s in specs for c in s.corridors])
     assert widths.min() == 7 and widths.max() == 13
     assert all(len(s.corridors) == len(s.rooms) - 1 for s in specs)
-    regions = [free_regions(m == 0)[1] for m in maps]
+    regions = [free_regions(m == 0, connectivity=PATH_CONNECTIVITY)[1] for m in maps]
     assert max(regions) >= 2  # missing joins leave several free regions
     assert all(r >= 1 for r in regions)
     touches_edge = sum(bool((m[0] == 0).any() or (m[:, 0] == 0).any()) for m in maps)

@@ -4,19 +4,61 @@ import pytest
 from companion.errors import InputError, NoPathError
 from companion.maps.dungeon import generate_dungeons
 from companion.maps.grid import OccupancyGrid
-from companion.roadmap.graph import free_regions
-from companion.roadmap.planners import METHODS, PlannerOptions, make_planner
+from companion.maps.regions import PATH_CONNECTIVITY, free_regions
+from companion.roadmap.graph import Roadmap
+from companion.roadmap.planners import METHODS, Planner, PlannerOptions, PlanResult, make_planner
 from tests.companion.roadmap.supercover import supercover, walk_collides
 
 
-@pytest.mark.parametrize("method", [m for m in METHODS])
+@pytest.mark.parametrize("method", METHODS)
+def test_every_planner_follows_the_protocol(method, tmp_path):
+    """The one protocol test: attributes, prepare (with and without a roadmap file), replanning."""
+    maps, _ = generate_dungeons(2, seed=8)
+    grid, other = (OccupancyGrid.from_obstacles(m) for m in maps)
+    planner = make_planner(method, PlannerOptions(maprm_samples=200))
+    assert isinstance(planner, Planner)
+    assert planner.name == method and planner.method_id == method and planner.roadmap is None
+    with pytest.raises(RuntimeError, match="prepare"):
+        planner.plan((0, 0), (1, 1))
+    timings = planner.prepare(grid)
+    assert all(isinstance(k, str) and v >= 0.0 for k, v in timings.items())
+    has_roadmap = method != "astar"
+    assert isinstance(planner.roadmap, Roadmap) == has_roadmap
+    labels, _ = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
+    cells = np.argwhere(labels == np.argmax(np.bincount(labels.ravel())[1:]) + 1)
+    rng = np.random.default_rng(2)
+    for _ in range(5):  # one prepared planner answers many queries (the daemon replans on it)
+        s, g = (tuple(int(v) for v in cells[i]) for i in rng.integers(0, len(cells), 2))
+        res = planner.plan(s, g)
+        assert isinstance(res, PlanResult) and res.method == method
+        assert tuple(res.path_rc[0]) == s and tuple(res.path_rc[-1]) == g
+    planner.prepare(other)  # prepared again: it now plans on the other map
+    if not has_roadmap:
+        assert planner.grid is other
+        return
+    assert planner.roadmap.grid is other
+    rm_file = tmp_path / f"{method}.npz"
+    built = make_planner(method, PlannerOptions(maprm_samples=200))
+    assert "graph" in built.prepare(grid, roadmap_file=rm_file) and rm_file.is_file()
+    loaded = make_planner(method, PlannerOptions(maprm_samples=200))
+    assert set(loaded.prepare(grid, roadmap_file=rm_file)) == {"roadmap_load"}
+    np.testing.assert_array_equal(loaded.roadmap.vertices_rc, built.roadmap.vertices_rc)
+    np.testing.assert_array_equal(loaded.roadmap.edges, built.roadmap.edges)
+    with pytest.raises(InputError, match="another map"):
+        make_planner(method).prepare(other, roadmap_file=rm_file)
+    foreign = "maprm" if method != "maprm" else "zhang-suen"
+    with pytest.raises(InputError, match="was built with"):
+        make_planner(foreign).prepare(grid, roadmap_file=rm_file)
+
+
+@pytest.mark.parametrize("method", METHODS)
 def test_every_planner_keeps_the_invariants(method):
     maps, _ = generate_dungeons(5, seed=31)
     rng = np.random.default_rng(4)
     astar = make_planner("astar")
     for m in maps:
         grid = OccupancyGrid.from_obstacles(m)
-        labels, _ = free_regions(grid.free)
+        labels, _ = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
         planner = make_planner(method, PlannerOptions(maprm_samples=300))
         planner.prepare(grid)
         astar.prepare(grid)
@@ -57,7 +99,7 @@ def test_smoothing_shortens_and_keeps_clearance(clearance_px):
         dist = edt(grid.free)
         planner = make_planner("zhang-suen", PlannerOptions(smooth_clearance_px=clearance_px))
         planner.prepare(grid)
-        labels, _ = free_regions(grid.free)
+        labels, _ = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
         cells = np.argwhere(labels == np.argmax(np.bincount(labels.ravel())[1:]) + 1)
         for _ in range(5):
             s, g = (tuple(int(v) for v in cells[i]) for i in rng.integers(0, len(cells), 2))

@@ -4,8 +4,9 @@ import pytest
 from companion.errors import InputError, NoPathError
 from companion.maps.dungeon import DungeonParams, generate_dungeons
 from companion.maps.grid import OccupancyGrid
+from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.roadmap.build import build_roadmap
-from companion.roadmap.graph import Roadmap, free_regions
+from companion.roadmap.graph import Roadmap
 from companion.skeleton import ZhangSuenSkeletonizer
 from tests.companion.roadmap.supercover import walk_collides
 from tests.shared_data import SHARED_DATA
@@ -67,7 +68,7 @@ def test_queries_valid_and_separate_regions_refused():
     checked_no_path = 0
     for grid in _grids(8, seed=9):
         rm = build_roadmap(grid, ZhangSuenSkeletonizer())
-        labels, _ = free_regions(grid.free)
+        labels, _ = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
         cells = np.argwhere(grid.free)
         for _ in range(15):
             s, g = (tuple(int(v) for v in cells[i]) for i in rng.integers(0, len(cells), 2))
@@ -95,7 +96,7 @@ def test_repair_makes_every_same_region_query_succeed():
         # One component per free region after repair.
         comp = rm.component_labels()
         assert len(np.unique(comp)) == rm.region_count
-        labels, _ = free_regions(grid.free)
+        labels, _ = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
         cells = np.argwhere(grid.free)
         for _ in range(20):
             s, g = (tuple(int(v) for v in cells[j]) for j in rng.integers(0, len(cells), 2))
@@ -169,7 +170,7 @@ def test_save_load_round_trip(tmp_path):
 def test_large_map_builds_and_queries():
     grid = _grids(1, seed=3, size=256)[0]
     rm = build_roadmap(grid, ZhangSuenSkeletonizer())
-    labels, _ = free_regions(grid.free)
+    labels, _ = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
     cells = np.argwhere(grid.free)
     rng = np.random.default_rng(2)
     done = 0
@@ -199,7 +200,7 @@ def test_skeletonizer_with_its_own_scale_sees_a_resampled_map():
     rm = build_roadmap(grid, Spy())
     assert seen == [(154, 154)]  # 384 cells × 0.05 m = 19.2 m → ceil(19.2 / 0.125)
     assert grid.free[rm.vertices_rc[:, 0], rm.vertices_rc[:, 1]].all()
-    labels, _ = free_regions(grid.free)
+    labels, _ = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
     cells = np.argwhere(labels == np.argmax(np.bincount(labels.ravel())[1:]) + 1)
     rng = np.random.default_rng(0)
     for _ in range(10):
