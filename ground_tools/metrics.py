@@ -217,7 +217,7 @@ def _paper(
     return {
         "distance_to_closest_obstacle": float(np.mean(_nearest_obstacle_dist(occ, rows, cols))),
         "average_visibility": float(np.mean(ray.mean(axis=1))),
-        "dispersion": _ratio(float(changes), arc),
+        "dispersion": changes / arc if arc > 0 else math.nan,  # a rate over no length is undefined
         "characteristic_dimension": float(np.mean(char_dim)),
         "tortuosity_chord_over_arc": _ratio(chord, arc),
     }
@@ -299,7 +299,8 @@ def navigation_metrics(
         Lengths in cells. ``"paper"``: keys ``PAPER_KEYS``, tortuosity as ``tortuosity_chord_over_arc``
         (<= 1) and dispersion in changes per cell of arc length. ``"barn"``: keys ``BARN_KEYS``,
         tortuosity as ``tortuosity_arc_over_chord`` (>= 1) and dispersion in changes per path cell.
-        A ratio whose denominator is 0 is ``nan`` (0 / 0) or ``inf``.
+        With a zero arc length (one vertex, or all vertices equal), the paper's dispersion and both
+        tortuosities are ``nan``; BARN's tortuosity of a path back at its start is ``inf``.
 
     Raises
     ------
