@@ -24,10 +24,11 @@ def main(argv: list[str] | None = None) -> int:
 
     from companion.learning.config import load_config
     from companion.learning.dataset import zhang_suen_targets
+    from companion.learning.model import build_model
     from companion.learning.train import make_loss
     from companion.maps.dungeon import generate_dungeons
+    from companion.skeleton.arch import get_arch
     from companion.skeleton.features import model_input
-    from companion.skeleton.skelunet import build_model, get_arch
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats (a smoke run)")

@@ -11,7 +11,9 @@ import re
 import sys
 from collections.abc import Callable, Sequence
 
+from companion import cli_bench, cli_plan
 from companion.errors import InputError, NoPathError, SkelNavError
+from companion.learning import cli as learning_cli
 
 __all__ = ["main", "EXIT_OK", "EXIT_FAILURE", "EXIT_BAD_INPUT", "EXIT_NO_PATH"]
 
@@ -28,9 +30,6 @@ class _Parser(argparse.ArgumentParser):
 
 def _command_modules() -> list[Callable[[argparse._SubParsersAction], None]]:
     """Each module adds its subcommands; handlers are stored as ``func`` on the parsed namespace."""
-    from companion import cli_bench, cli_plan
-    from companion.learning import cli as learning_cli
-
     return [cli_plan.add_commands, cli_bench.add_commands, learning_cli.add_commands]
 
 

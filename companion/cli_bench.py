@@ -10,10 +10,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from companion.errors import InputError, NoPathError, SkelNavError
+from companion.maps.dungeon import DungeonParams, write_dungeon_set
 from companion.maps.grid import OccupancyGrid
+from companion.maps.io import MAP_SUFFIXES, load_map
+from companion.maps.movingai import load_scenarios
+from companion.plot import plot_plans
 from companion.roadmap.planners import METHODS, PlannerOptions, make_planner
+from companion.roadmap.smoothing import clearance_px
 
 __all__ = ["add_commands", "BenchConfig", "run_bench", "run_demo", "DEFAULT_MAP"]
 
@@ -51,11 +57,6 @@ def _queries(
 
 def run_bench(cfg: BenchConfig, *, progress: bool = True) -> list[dict]:
     """Plan every query on every map with every method; write one CSV row per (map, query, method)."""
-    from tqdm import tqdm
-
-    from companion.maps.io import MAP_SUFFIXES, load_map
-    from companion.maps.movingai import load_scenarios
-
     if not cfg.maps_dir.is_dir():
         raise InputError(f"--maps {cfg.maps_dir} is not a folder")
     maps = sorted(p for p in cfg.maps_dir.iterdir() if p.suffix.lower() in MAP_SUFFIXES)
@@ -144,10 +145,6 @@ def _cmd_bench_plan(args: argparse.Namespace) -> int:
 
 def run_demo(out_dir: Path, *, map_path: Path = DEFAULT_MAP) -> list[dict]:
     """Plan the bundled query with every method, print the comparison, write the figure."""
-    from companion.maps.io import load_map
-    from companion.plot import plot_plans
-    from companion.roadmap.smoothing import clearance_px
-
     grid = load_map(map_path)
     query = json.loads(DEFAULT_QUERY.read_text())
     start = grid.px_to_cell(*query["start_px"])
@@ -204,8 +201,6 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_maps_generate(args: argparse.Namespace) -> int:
-    from companion.maps.dungeon import DungeonParams, write_dungeon_set
-
     if args.count < 1:
         raise InputError(f"--count must be at least 1, got {args.count}")
     try:

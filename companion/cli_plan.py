@@ -12,6 +12,8 @@ import numpy as np
 
 from companion.errors import InputError, NoPathError
 from companion.maps.grid import OccupancyGrid
+from companion.maps.io import load_map
+from companion.plot import plot_plans
 from companion.roadmap.planners import METHODS, PlannerOptions, PlanResult, make_planner
 
 __all__ = ["add_commands", "PlanConfig", "run_plan", "parse_point"]
@@ -76,7 +78,6 @@ def _cell(
 def run_plan(cfg: PlanConfig) -> tuple[dict, PlanResult | None, int]:
     """Plan one query. Returns (the JSON report, the result or None, the exit code)."""
     t0 = time.perf_counter()
-    from companion.maps.io import load_map
 
     grid = load_map(cfg.map_path, invert=cfg.invert, resolution_m=cfg.resolution_m)
     t_load = (time.perf_counter() - t0) * 1e3
@@ -121,7 +122,6 @@ def _maybe_plot(
 ) -> None:
     if cfg.plot is None:
         return
-    from companion.plot import plot_plans
 
     title = f"{cfg.method}: " + (f"{result.length_px * grid.resolution_m:.2f} m" if result else "no path")
     plot_plans(

@@ -13,6 +13,8 @@ import platform
 from pathlib import Path
 from typing import Any
 
+from companion.skeleton.arch import get_arch
+
 __all__ = ["model_card_entry", "write_model_card", "machine_description"]
 
 
@@ -32,8 +34,6 @@ def model_card_entry(
     *, onnx_file: str, checkpoint: dict, run: dict, eval_result: dict, dataset_meta: dict, notes: str
 ) -> dict[str, Any]:
     """One card entry from a ``best.pt`` checkpoint dict, the run's ``run.json``, ``skeleton eval --json``."""
-    from companion.skeleton.skelunet import get_arch
-
     arch = get_arch(checkpoint["arch"])
     cfg = checkpoint["config"]
     q = eval_result.get("queries", {})

@@ -1,7 +1,8 @@
 """Learning subcommands: ``dataset make``, ``train``, ``skeleton eval`` and ``skeleton``.
 
 Handlers return an exit code and raise the project's errors for bad input (``companion.cli`` turns them
-into one line on stderr). torch is imported only by ``train`` and ``export``.
+into one line on stderr). torch is imported only by ``train`` and ``export``: their modules are imported
+inside those handlers, so the planning CLI and an install without the ``train`` extra never load it.
 """
 
 from __future__ import annotations
@@ -11,9 +12,22 @@ import json
 import sys
 from pathlib import Path
 
+import cv2
 import numpy as np
+from skimage.morphology import skeletonize
 
 from companion.errors import InputError
+from companion.learning.card import model_card_entry, write_model_card
+from companion.learning.config import load_config
+from companion.learning.dataset import load_dataset, make_dataset
+from companion.learning.evaluate import EvalOptions, evaluate_maps, format_report, load_map_folder
+from companion.maps.dungeon import generate_dungeons
+from companion.maps.grid import PAPER_RESOLUTION_M
+from companion.maps.io import load_map
+from companion.maps.resample import resample
+from companion.skeleton.base import Skeletonizer, get_skeletonizer
+from companion.skeleton.inference import OnnxSkelUnet
+from companion.skeleton.skelunet import DEFAULT_MODEL_PATH, SkelUnetSkeletonizer
 
 __all__ = ["add_commands", "run_dataset_make", "run_train", "run_eval", "run_skeleton", "run_export"]
 
@@ -21,8 +35,6 @@ SKELETON_METHODS = ("skelunet", "zhang-suen", "medial-axis")
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    from companion.learning.evaluate import EvalOptions
-
     ds = sub.add_parser("dataset", help="SkelUnet datasets")
     ds_sub = ds.add_subparsers(dest="dataset_command", required=True)
     mk = ds_sub.add_parser(
@@ -110,7 +122,6 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def run_dataset_make(args: argparse.Namespace) -> int:
-    from companion.learning.dataset import make_dataset
 
     if args.count < 2:
         raise InputError(f"--count must be >= 2, got {args.count}")
@@ -128,8 +139,6 @@ def run_dataset_make(args: argparse.Namespace) -> int:
 
 
 def run_train(args: argparse.Namespace) -> int:
-    from companion.learning.config import load_config
-    from companion.learning.dataset import load_dataset
 
     cfg = load_config(args.config)
     changes: dict[str, object] = {}
@@ -147,7 +156,7 @@ def run_train(args: argparse.Namespace) -> int:
         cfg = cfg.with_train(**changes)
     data = load_dataset(Path(cfg.dataset.dir_path))
     if args.grid_search:
-        from companion.learning.grid import grid_search
+        from companion.learning.grid import grid_search  # torch: only when training
 
         rows = grid_search(cfg, data)
         best = max(rows, key=lambda r: r["best_val_f1_05"])
@@ -156,7 +165,7 @@ def run_train(args: argparse.Namespace) -> int:
             f"val F1@0.5 {best['best_val_f1_05']:.4f}; table in {cfg.grid_search.out_dir}/grid.csv"
         )
         return 0
-    from companion.learning.train import train
+    from companion.learning.train import train  # torch: only when training
 
     result = train(cfg.train, data, dataset_meta=data.meta, resume=not args.no_resume)
     print(
@@ -167,8 +176,11 @@ def run_train(args: argparse.Namespace) -> int:
 
 
 def run_export(args: argparse.Namespace) -> int:
-    from companion.learning.export import export_onnx, load_trained, verify_export
-    from companion.maps.dungeon import generate_dungeons
+    from companion.learning.export import (  # torch: only when training
+        export_onnx,
+        verify_export,
+    )
+    from companion.learning.model import load_trained  # torch: only when training
 
     if args.card is not None and args.eval_maps is None:
         raise InputError("--card needs --eval-maps (the held-out maps to measure)")
@@ -186,10 +198,6 @@ def run_export(args: argparse.Namespace) -> int:
 
 
 def _write_card_entry(args: argparse.Namespace, onnx_path: Path, ck: dict) -> None:
-    from companion.learning.card import model_card_entry, write_model_card
-    from companion.learning.evaluate import EvalOptions, evaluate_maps, format_report, load_map_folder
-    from companion.skeleton.inference import OnnxSkelUnet
-    from companion.skeleton.skelunet import DEFAULT_MODEL_PATH
 
     run_path = Path(args.checkpoint).parent / "run.json"
     run = json.loads(run_path.read_text()) if run_path.is_file() else {}
@@ -212,14 +220,11 @@ def _write_card_entry(args: argparse.Namespace, onnx_path: Path, ck: dict) -> No
 
 
 def _model_path(path: Path | None) -> Path:
-    from companion.skeleton.skelunet import DEFAULT_MODEL_PATH
 
     return DEFAULT_MODEL_PATH if path is None else Path(path)
 
 
 def run_eval(args: argparse.Namespace) -> int:
-    from companion.learning.evaluate import EvalOptions, evaluate_maps, format_report, load_map_folder
-    from companion.skeleton.inference import OnnxSkelUnet
 
     opts = EvalOptions(
         threshold=args.threshold,
@@ -242,20 +247,11 @@ def run_eval(args: argparse.Namespace) -> int:
 def run_skeleton(args: argparse.Namespace) -> int:
     if args.map is None or args.out is None:
         raise InputError("skeleton needs --map FILE and --out mask.png (or the `eval` subcommand)")
-    import cv2
-    from skimage.morphology import skeletonize
-
-    from companion.maps.grid import PAPER_RESOLUTION_M
-    from companion.maps.io import load_map
-    from companion.maps.resample import resample
-    from companion.skeleton.base import Skeletonizer, get_skeletonizer
 
     grid = load_map(args.map)
     if not grid.free.any():
         raise InputError(f"map {args.map} has no free space")
     if args.method == "skelunet":
-        from companion.skeleton.skelunet import SkelUnetSkeletonizer
-
         skel: Skeletonizer = SkelUnetSkeletonizer(_model_path(args.model), threshold=args.threshold)
     else:
         skel = get_skeletonizer(args.method)

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from companion.errors import InputError
+from companion.skeleton.arch import get_arch
 
 __all__ = [
     "DatasetConfig",
@@ -105,8 +106,6 @@ class TrainConfig:
                 raise InputError(f"train.{name} must be >= 1, got {getattr(self, name)}")
         if self.max_wall_s < 0:
             raise InputError(f"train.max_wall_s must be >= 0 (0 = no limit), got {self.max_wall_s}")
-        from companion.skeleton.skelunet import get_arch
-
         get_arch(self.arch)
 
 

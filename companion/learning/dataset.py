@@ -18,10 +18,13 @@ import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
+from tqdm import tqdm
 
 from companion.errors import InputError, MapFormatError
 from companion.maps.dungeon import DungeonParams, generate_dungeons
+from companion.maps.indoor import DEFAULT_MIX, SIZE_PX, generate_indoor_maps
 from companion.skeleton.classic import zhang_suen
 
 __all__ = [
@@ -77,8 +80,6 @@ def zhang_suen_targets(maps: np.ndarray, *, progress: bool = False, desc: str = 
     out = np.zeros(maps.shape, dtype=np.uint8)
     rows = range(len(maps))
     if progress:
-        from tqdm import tqdm
-
         rows = tqdm(rows, desc=desc, unit="map")
     for i in rows:
         out[i] = zhang_suen(maps[i] == 0)
@@ -94,8 +95,6 @@ def _unpack(a: np.ndarray, size_px: int) -> np.ndarray:
 
 
 def _write_pngs(out_dir: Path, maps: np.ndarray, prefix: str, families: list[str] | None = None) -> None:
-    import cv2
-
     out_dir.mkdir(parents=True, exist_ok=True)
     for i, m in enumerate(maps):
         suffix = "" if families is None else f"_{families[i]}"
@@ -130,8 +129,6 @@ def make_dataset(
     p = DungeonParams() if params is None else params
     size_px = p.size_px
     if source == "indoor":
-        from companion.maps.indoor import SIZE_PX, generate_indoor_maps
-
         size_px = SIZE_PX
 
         def draw(n: int, s: int) -> tuple[np.ndarray, list[str]]:
@@ -180,8 +177,6 @@ def make_dataset(
     if source == "dungeon":
         meta["generator"] = asdict(p)
     else:
-        from companion.maps.indoor import DEFAULT_MIX
-
         meta["mix"] = DEFAULT_MIX
         meta["families"] = {f: families.count(f) for f in DEFAULT_MIX}
     path = out_dir / DATASET_FILE

@@ -24,6 +24,11 @@ import numpy as np
 
 from companion.errors import InputError, MapFormatError, NoPathError
 from companion.learning.metrics import pixel_scores, topology_agrees
+from companion.maps.grid import PAPER_RESOLUTION_M, OccupancyGrid
+from companion.maps.io import MAP_SUFFIXES, load_map
+from companion.maps.resample import resample
+from companion.roadmap.build import build_roadmap
+from companion.roadmap.grid_astar import grid_astar
 from companion.skeleton.classic import zhang_suen
 from companion.skeleton.join import join_fragments
 
@@ -59,10 +64,6 @@ def load_map_folder(folder: Path, pattern: str = "*.png") -> tuple[list[str], li
     """(names, free masks bool (H, W)) of the map files in ``folder`` matching ``pattern`` (any format
     ``load_map`` reads: PNG, ROS YAML as ``'*/*.yaml'``, MovingAI ``.map``, ``.npy``), sorted by name,
     resampled to the paper's 0.125 m/cell."""
-    from companion.maps.grid import PAPER_RESOLUTION_M
-    from companion.maps.io import MAP_SUFFIXES, load_map
-    from companion.maps.resample import resample
-
     folder = Path(folder)
     if not folder.is_dir():
         raise MapFormatError(f"not a folder of maps: {folder}")
@@ -105,9 +106,6 @@ def _probabilities(runner: Any, frees: list[np.ndarray]) -> list[np.ndarray]:
 def _query_success(
     frees: list[np.ndarray], joined: list[np.ndarray], raw: list[np.ndarray], opts: EvalOptions
 ) -> dict[str, Any]:
-    from companion.maps.grid import OccupancyGrid
-    from companion.roadmap.build import build_roadmap
-    from companion.roadmap.grid_astar import grid_astar
 
     rng = np.random.default_rng(opts.seed)
     n_maps = len(frees) if opts.query_maps == 0 else min(opts.query_maps, len(frees))

@@ -1,4 +1,7 @@
-"""Export a trained SkelUnet checkpoint to ONNX (dynamic N, H, W) and check onnxruntime against torch."""
+"""Export a trained SkelUnet model to ONNX (dynamic N, H, W); check onnxruntime against torch (imports torch).
+
+A checkpoint is read back with ``companion.learning.model.load_trained``.
+"""
 
 from __future__ import annotations
 
@@ -7,37 +10,20 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import onnx
+import torch
 
-from companion.errors import ModelError
+from companion.learning.model import predict_prob
+from companion.skeleton.arch import Arch
+from companion.skeleton.inference import INPUT_NAME, OUTPUT_NAME, OnnxSkelUnet
 
-__all__ = ["load_trained", "export_onnx", "verify_export"]
+__all__ = ["export_onnx", "verify_export"]
 
 OPSET = 17
 
 
-def load_trained(checkpoint: Path) -> tuple[Any, Any, dict]:
-    """(model in eval mode, arch, checkpoint dict) from a ``best.pt`` / ``last.pt`` written by ``train``."""
-    from companion.learning.train import load_checkpoint
-    from companion.skeleton.skelunet import build_model, get_arch
-
-    ck = load_checkpoint(Path(checkpoint))
-    if not isinstance(ck, dict) or "arch" not in ck or "model" not in ck:
-        raise ModelError(f"{checkpoint} is not a SkelUnet checkpoint")
-    arch = get_arch(ck["arch"])
-    model = build_model(arch)
-    try:
-        model.load_state_dict(ck["model"])
-    except RuntimeError as exc:
-        raise ModelError(f"{checkpoint}: weights do not fit {arch.name}: {exc}") from exc
-    return model.eval(), arch, ck
-
-
-def export_onnx(model: Any, arch: Any, out_path: Path, *, extra_meta: dict | None = None) -> Path:
+def export_onnx(model: Any, arch: Arch, out_path: Path, *, extra_meta: dict | None = None) -> Path:
     """Write ``model`` + sigmoid as an ONNX graph ``map`` (N, 1, H', W') → ``prob`` (N, 1, h, w)."""
-    import onnx
-    import torch
-
-    from companion.skeleton.inference import INPUT_NAME, OUTPUT_NAME
 
     class WithSigmoid(torch.nn.Module):
         def __init__(self, inner: torch.nn.Module) -> None:
@@ -71,11 +57,8 @@ def export_onnx(model: Any, arch: Any, out_path: Path, *, extra_meta: dict | Non
     return out_path
 
 
-def verify_export(model: Any, arch: Any, onnx_path: Path, maps: np.ndarray) -> float:
+def verify_export(model: Any, arch: Arch, onnx_path: Path, maps: np.ndarray) -> float:
     """Max |onnxruntime − torch| probability over ``maps`` uint8 (N, H, W), 1 = obstacle."""
-    from companion.learning.train import predict_prob
-    from companion.skeleton.inference import OnnxSkelUnet
-
     runner = OnnxSkelUnet(onnx_path)
     ref = predict_prob(model, maps, arch)
     got = runner.probability_batch(maps)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 __all__ = ["PixelScores", "pixel_scores", "confusion_counts", "topology_agrees"]
@@ -73,8 +74,6 @@ def pixel_scores(prob: np.ndarray, target: np.ndarray, *, threshold: float) -> P
 def topology_agrees(pred: np.ndarray, target: np.ndarray, free: np.ndarray) -> bool:
     """True when, in every free region (8-connected) of ``free``, the predicted skeleton has as many
     8-connected components as the target skeleton. All arrays bool (H, W)."""
-    import cv2
-
     n_regions, regions = cv2.connectedComponents(np.asarray(free, dtype=np.uint8), connectivity=8)
     counts = []
     for mask in (pred, target):

@@ -14,19 +14,29 @@ import math
 import time
 from dataclasses import asdict
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
+import torch
+from torch.nn import functional as F
+from tqdm import tqdm
 
-from companion.errors import InputError, ModelError
+from companion.errors import InputError
 from companion.learning.config import TrainConfig
 from companion.learning.metrics import pixel_scores
+from companion.learning.model import (
+    build_model,
+    count_parameters,
+    crop_logits,
+    load_checkpoint,
+    load_trained,
+    predict_prob,
+)
+from companion.skeleton.arch import get_arch
 from companion.skeleton.features import max_wall_distance_cells, model_input
+from companion.skeleton.inference import OnnxSkelUnet
 
-if TYPE_CHECKING:  # pragma: no cover
-    import torch
-
-__all__ = ["seed_everything", "pick_device", "make_loss", "predict_prob", "train", "TrainResult"]
+__all__ = ["seed_everything", "pick_device", "make_loss", "train", "TrainResult"]
 
 CURVE_FIELDS = [
     "epoch",
@@ -42,8 +52,6 @@ CURVE_FIELDS = [
 
 def seed_everything(seed: int) -> torch.Generator:
     """The one place torch is seeded; returns the generator that orders the batches."""
-    import torch
-
     torch.manual_seed(seed)
     gen = torch.Generator()
     gen.manual_seed(seed)
@@ -51,7 +59,6 @@ def seed_everything(seed: int) -> torch.Generator:
 
 
 def pick_device(name: str) -> torch.device:
-    import torch
 
     if name == "cuda" and not torch.cuda.is_available():
         raise InputError("train.device is 'cuda' but no CUDA device is available")
@@ -70,9 +77,6 @@ def make_loss(cfg: TrainConfig, device: torch.device) -> Any:
       summed over maps), with probabilities for decisions. It spends no capacity on making easy cells
       confident, which a 1,462-parameter network runs short of; a fine-tuning loss (from a BCE start).
     """
-    import torch
-    from torch.nn import functional as F
-
     if cfg.loss == "bce":
         pos_weight = torch.tensor([cfg.pos_weight], device=device)
 
@@ -102,30 +106,6 @@ def make_loss(cfg: TrainConfig, device: torch.device) -> Any:
     return ws
 
 
-def _crop(logits: torch.Tensor, h: int, w: int) -> torch.Tensor:
-    return logits[..., :h, :w]
-
-
-def predict_prob(
-    model: Any, maps: np.ndarray, arch: Any, *, batch_size: int = 256, device: Any = None
-) -> np.ndarray:
-    """Skeleton probabilities float32 (N, H, W) of uint8 maps (N, H, W), 1 = obstacle, with torch."""
-    import torch
-
-    dev = torch.device("cpu") if device is None else device
-    h, w = maps.shape[1:]
-    inputs = model_input(maps, arch)
-    out = np.empty(maps.shape, dtype=np.float32)
-    was_training = model.training
-    model.eval()
-    with torch.inference_mode():
-        for i in range(0, len(maps), batch_size):
-            x = torch.from_numpy(inputs[i : i + batch_size]).to(dev)
-            out[i : i + batch_size] = torch.sigmoid(_crop(model(x), h, w))[:, 0].cpu().numpy()
-    model.train(was_training)
-    return out
-
-
 class TrainResult(dict):
     """Summary of a run: best epoch, best validation F1, epochs run, wall time, paths."""
 
@@ -139,20 +119,10 @@ def _lr_at(cfg: TrainConfig, epoch: int) -> float:
 
 
 def _make_optimizer(cfg: TrainConfig, params: Any) -> Any:
-    import torch
 
     if cfg.optimizer == "adam":
         return torch.optim.Adam(params, lr=cfg.lr)
     return torch.optim.SGD(params, lr=cfg.lr, momentum=cfg.momentum)
-
-
-def load_checkpoint(path: Path) -> dict:
-    import torch
-
-    try:
-        return torch.load(path, map_location="cpu", weights_only=False)
-    except (OSError, RuntimeError, EOFError, ValueError) as exc:
-        raise ModelError(f"cannot read checkpoint {path}: {exc}") from exc
 
 
 def train(
@@ -169,10 +139,6 @@ def train(
     ``curve.csv``, ``curve.png``, ``run.json``. With ``resume`` and an existing ``last.pt`` of the same
     architecture, training continues from its epoch.
     """
-    import torch
-
-    from companion.skeleton.skelunet import build_model, count_parameters, get_arch
-
     torch.set_num_threads(cfg.threads)
     # subnormal floats take a slow path on x86: a converged small net's gradients and Adam moments fall
     # into that range, and an epoch of skelunet-paper slowed from 12 to 30 s; flushed to zero, a step is
@@ -193,8 +159,6 @@ def train(
     maps = torch.from_numpy(model_input(data.train_maps, arch))
     targets = torch.from_numpy(np.ascontiguousarray(data.train_targets))[:, None]
     if cfg.teacher:
-        from companion.skeleton.inference import OnnxSkelUnet
-
         soft = OnnxSkelUnet(Path(cfg.teacher)).probability_batch(data.train_maps)
         mixed = (1.0 - cfg.teacher_weight) * data.train_targets + cfg.teacher_weight * soft
         targets = torch.from_numpy(mixed.astype(np.float16))[:, None]
@@ -222,8 +186,6 @@ def train(
         start_epoch, best_f1, best_epoch = ck["epoch"], ck["best_f1"], ck["best_epoch"]
         wall_before, history = ck["wall_s"], ck["history"]
     elif cfg.init_from:
-        from companion.learning.export import load_trained
-
         init_model, init_arch, _ = load_trained(Path(cfg.init_from))
         if init_arch.name != arch.name:
             raise InputError(f"{cfg.init_from} holds {init_arch.name}, config asks for {arch.name}")
@@ -241,8 +203,6 @@ def train(
         steps = range(0, n, cfg.batch_size)
         bar: Any = steps
         if progress:
-            from tqdm import tqdm
-
             bar = tqdm(
                 steps, desc=f"epoch {epoch + 1}/{cfg.epochs}", unit="batch", mininterval=5.0, leave=False
             )
@@ -252,7 +212,7 @@ def train(
             x = maps[idx].to(device, torch.float32, non_blocking=True)
             x = x.contiguous(memory_format=torch.channels_last)
             t = targets[idx].to(device, torch.float32, non_blocking=True)
-            loss = loss_fn(_crop(model(x), h, w), t)
+            loss = loss_fn(crop_logits(model(x), h, w), t)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()

@@ -12,7 +12,9 @@ import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
+from tqdm import tqdm
 
 __all__ = ["DungeonParams", "DungeonSpec", "generate_dungeon", "generate_dungeons", "write_dungeon_set"]
 
@@ -146,8 +148,6 @@ def write_dungeon_set(
     out_dir: Path, count: int, *, seed: int, params: DungeonParams | None = None, progress: bool = False
 ) -> list[Path]:
     """Write ``count`` maps as PNGs (255 = obstacle) plus ``maps.csv`` with each map's parameters."""
-    import cv2
-
     p = DungeonParams() if params is None else params
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -155,8 +155,6 @@ def write_dungeon_set(
     paths = []
     rows = range(count)
     if progress:
-        from tqdm import tqdm
-
         rows = tqdm(rows, desc="dungeons", unit="map")
     with open(out_dir / "maps.csv", "w", newline="") as fh:
         writer = csv.writer(fh)

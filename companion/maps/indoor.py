@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+import cv2
 import numpy as np
 
 from companion.maps.dungeon import generate_dungeon
@@ -158,8 +159,6 @@ def _warehouse(rng: np.random.Generator) -> np.ndarray:
 
 def _ragged(obstacle: np.ndarray, rng: np.random.Generator) -> None:
     """Flip a share of the cells on either side of the obstacle boundary, in place (SLAM-like edges)."""
-    import cv2
-
     kernel = np.ones((3, 3), np.uint8)
     grown = cv2.dilate(obstacle, kernel)
     shrunk = cv2.erode(obstacle, kernel, borderType=cv2.BORDER_REPLICATE)

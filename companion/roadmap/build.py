@@ -9,6 +9,7 @@ import numpy as np
 from companion.errors import InputError
 from companion.maps.grid import OccupancyGrid
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions
+from companion.maps.resample import resample
 from companion.roadmap.graph import DEFAULT_K, Roadmap, knn_edges
 from companion.roadmap.polygons import obstacle_polygons
 from companion.roadmap.repair import repair_roadmap
@@ -73,7 +74,6 @@ def _skeleton_at_its_scale(grid: OccupancyGrid, skeletonizer: Skeletonizer) -> n
                 f"skeletonizer {skeletonizer.name!r} returned shape {skeleton.shape}, map is {grid.shape}"
             )
         return skeleton & grid.free
-    from companion.maps.resample import resample
 
     coarse = resample(grid, scale)
     coarse_skeleton = np.asarray(skeletonizer.skeletonize(coarse.free), dtype=bool) & coarse.free

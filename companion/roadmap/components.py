@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 __all__ = ["UnionFind", "component_ids"]
 
@@ -32,9 +34,6 @@ def component_ids(n: int, edges: np.ndarray) -> np.ndarray:
     """A component id per vertex (equal ids = connected). Small graphs (a 64² map's few hundred edges) go
     through a plain union-find, five times faster than scipy's set-up; large ones through scipy."""
     if len(edges) > 4096:
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
-
         m = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
         return connected_components(m, directed=False)[1]
     uf = UnionFind(n)

@@ -8,6 +8,8 @@ edge check and repair as the skeleton roadmaps.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
@@ -82,8 +84,6 @@ def build_maprm(
     repair: bool = True,
 ) -> Roadmap:
     """The MAPRM roadmap of ``grid`` from ``n_samples`` retracted samples."""
-    import time
-
     t = time.perf_counter()
     vertices = maprm_vertices(grid.free, n_samples, rng)
     timings = {"sampling": (time.perf_counter() - t) * 1e3}

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import cv2
 import numpy as np
 
 __all__ = [
@@ -81,7 +82,5 @@ def max_wall_distance_cells(obstacle: np.ndarray) -> int:
 
 def _ring_distance(ring: np.ndarray, name: str) -> np.ndarray:
     """The distance transform of a ringed free mask uint8 (H + 2, W + 2), cropped to (H, W)."""
-    import cv2
-
     metric = cv2.DIST_L1 if name == "dist_l1" else cv2.DIST_C
     return cv2.distanceTransform(ring, metric, 3)[1:-1, 1:-1]

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from companion.errors import InputError, ModelError
+from companion.skeleton.arch import get_arch
 from companion.skeleton.features import model_input
 
 __all__ = ["OnnxSkelUnet", "load_runner", "read_model_meta"]
@@ -37,7 +38,7 @@ def read_model_meta(session: Any, path: Path) -> dict:
 
 
 def _session(path: Path, threads: int) -> Any:
-    import onnxruntime as ort
+    import onnxruntime as ort  # imported on first use: a process that never runs the model skips it
 
     if not path.is_file():
         raise ModelError(f"model file not found: {path}")
@@ -65,8 +66,6 @@ class OnnxSkelUnet:
         self.path = Path(path)
         self.session = _session(self.path, threads)
         self.meta = read_model_meta(self.session, self.path)
-        from companion.skeleton.skelunet import get_arch
-
         try:
             self.arch = get_arch(self.meta["arch"])
         except (KeyError, InputError) as exc:

@@ -12,9 +12,10 @@ from companion.errors import InputError, ModelError
 from companion.learning.dataset import zhang_suen_targets
 from companion.learning.metrics import pixel_scores
 from companion.maps.dungeon import DungeonParams, generate_dungeons
+from companion.skeleton.arch import get_arch
 from companion.skeleton.base import get_skeletonizer
 from companion.skeleton.inference import OnnxSkelUnet
-from companion.skeleton.skelunet import DEFAULT_MODEL_PATH, MODELS_DIR, SkelUnetSkeletonizer, get_arch
+from companion.skeleton.skelunet import DEFAULT_MODEL_PATH, MODELS_DIR, SkelUnetSkeletonizer
 
 # A seed no dataset of configs/skelunet.toml uses: these maps are fresh.
 GATE_SEED = 424242

@@ -43,7 +43,7 @@ def test_train_checkpoints_curve_and_resume(tmp_path: Path) -> None:
     for name in ("last.pt", "best.pt", "curve.csv", "curve.png", "run.json"):
         assert (run / name).is_file(), name
     from companion.learning.dataset import load_dataset
-    from companion.learning.train import load_checkpoint
+    from companion.learning.model import load_checkpoint
     from companion.skeleton.features import wall_distance_cells
     from companion.skeleton.inference import OnnxSkelUnet
 
@@ -76,7 +76,8 @@ def test_init_from_and_teacher(tmp_path: Path) -> None:
 
     from companion.learning.config import load_config
     from companion.learning.dataset import load_dataset
-    from companion.learning.export import export_onnx, load_trained
+    from companion.learning.export import export_onnx
+    from companion.learning.model import load_trained
     from companion.learning.train import train
     from companion.skeleton.features import model_input
     from companion.skeleton.inference import OnnxSkelUnet

@@ -13,10 +13,11 @@ torch = pytest.importorskip("torch")
 from companion.errors import InputError  # noqa: E402
 from companion.learning.config import load_config  # noqa: E402
 from companion.learning.dataset import zhang_suen_targets  # noqa: E402
+from companion.learning.model import build_model  # noqa: E402
 from companion.learning.train import make_loss, seed_everything  # noqa: E402
 from companion.maps.dungeon import generate_dungeons  # noqa: E402
+from companion.skeleton.arch import ARCHITECTURES  # noqa: E402
 from companion.skeleton.features import model_input  # noqa: E402
-from companion.skeleton.skelunet import ARCHITECTURES, build_model  # noqa: E402
 
 CONFIG = Path(__file__).resolve().parents[3] / "configs" / "skelunet.toml"
 

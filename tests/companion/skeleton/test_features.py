@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from companion.skeleton.arch import ARCHITECTURES, FoldUnetArch
 from companion.skeleton.features import (
     CELLS_PER_METRE,
     CLIP_CELLS,
@@ -12,7 +13,6 @@ from companion.skeleton.features import (
     max_wall_distance_cells,
     model_input,
 )
-from companion.skeleton.skelunet import ARCHITECTURES, FoldUnetArch
 
 
 class _Arch:

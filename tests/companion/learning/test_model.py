@@ -1,4 +1,4 @@
-"""SkelUnet architecture: the paper's 1,462 parameters and layer shapes (shared/DESIGN.md), the variant."""
+"""The torch SkelUnet modules: the paper's 1,462 parameters, shapes by hooks, any input size, He init."""
 
 from __future__ import annotations
 
@@ -7,15 +7,9 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from companion.errors import InputError  # noqa: E402
+from companion.learning.model import build_model, count_parameters  # noqa: E402
+from companion.skeleton.arch import ARCHITECTURES, FoldUnetArch  # noqa: E402
 from companion.skeleton.features import model_input  # noqa: E402
-from companion.skeleton.skelunet import (  # noqa: E402
-    ARCHITECTURES,
-    build_model,
-    count_parameters,
-    get_arch,
-    layer_shapes,
-)
 
 PAPER = ARCHITECTURES["skelunet-paper"]
 
@@ -23,24 +17,6 @@ PAPER = ARCHITECTURES["skelunet-paper"]
 def test_paper_has_1462_parameters() -> None:
     assert PAPER.n_parameters == 1462
     assert count_parameters(build_model(PAPER)) == 1462
-
-
-def test_paper_layer_shapes_match_design_arithmetic() -> None:
-    # shared/DESIGN.md: 104² in; 2 ch at 100²; 4 ch at 46²; 6 ch at 19²; up 3 ch 38², cat 7; 4 ch 34²;
-    # up 2 ch 68², cat 4; 2 ch 64²; 1×1 → 1 ch 64².
-    assert layer_shapes(PAPER, 64) == {
-        "in": (1, 104),
-        "e1": (2, 100),
-        "e2": (4, 46),
-        "e3": (6, 19),
-        "u2": (3, 38),
-        "cat2": (7, 38),
-        "d2": (4, 34),
-        "u1": (2, 68),
-        "cat1": (4, 68),
-        "out": (1, 64),
-    }
-    assert PAPER.padding_for(64) == (20, 20)
 
 
 def test_paper_module_shapes_by_hooks() -> None:
@@ -93,14 +69,7 @@ def test_he_initialisation() -> None:
     assert float(conv.bias.detach().abs().max()) == 0.0
 
 
-def test_unknown_arch() -> None:
-    with pytest.raises(InputError, match="unknown SkelUnet architecture"):
-        get_arch("skelunet-huge")
-
-
 def test_fold_arch_counts_and_sizes() -> None:
-    from companion.skeleton.skelunet import FoldUnetArch
-
     # Not the registered one (the parametrized tests cover that): a linear head, a level-0 down conv.
     arch = FoldUnetArch(name="fold", widths=(16, 32, 32), convs=(1, 1, 2), top_convs=3, top_dilated=True)
     model = build_model(arch).eval()
