@@ -3,18 +3,14 @@
 Moves go to the 8 neighbours; an orthogonal step costs 1 cell, a diagonal step sqrt(2). A diagonal step is
 allowed only when both orthogonal cells it passes between are free (no corner cutting), which is the
 MovingAI benchmark's rule, so the lengths returned here are its optimal lengths. The octile distance
-``max(|dr|, |dc|) + (sqrt(2) − 1)·min(|dr|, |dc|)`` is the exact cost on an empty grid, hence admissible and
-consistent: a cell is expanded at most once and the first time the goal is popped its cost is optimal.
+``max(|dr|, |dc|) + (sqrt(2) − 1)·min(|dr|, |dc|)`` is the exact cost on an empty grid, so with obstacles
+it bounds every path's length from below.
 
-Why the kernel looks the way it does (pure Python, every statement in the inner loop counts):
-
-* the grid is padded with one blocked cell on every side, so neighbours need no bounds checks;
-* cells are flat indices into the padded grid; neighbour offsets are precomputed;
-* the heuristic of every cell is computed once with numpy;
-* g-costs, parents and the heuristic are plain Python lists in the loop: a list element read is several
-  times faster than a numpy scalar read (the arrays are made with numpy and converted once);
-* the heap holds ``(f, −g, cell)``: among equal f it pops the deepest node first (larger g), which expands
-  far fewer cells on open ground, where many nodes tie.
+The search itself is compiled: :func:`companion.roadmap.gridpaths.shortest_path` runs scipy's Dijkstra on
+the graph of the no-corner-cutting steps between the free cells of the octile ellipse
+``octile(start, x) + octile(x, goal) <= L``, which holds every path of length <= L; L starts a little
+above the octile distance and doubles until the goal is reached, so the length returned is optimal (the
+path among equally short ones may differ from an A*'s).
 
 :func:`pyastar2d_path` wraps pyastar2d (C++), the benchmark peer. It is *not* the same problem: pyastar2d
 charges a diagonal step like an orthogonal one (the target cell's weight, 1 here), so it minimises the
@@ -25,12 +21,12 @@ optimum where it trades diagonals for orthogonal steps; the wrapper reports the 
 
 from __future__ import annotations
 
-import heapq
 import math
 
 import numpy as np
 
 from companion.errors import InputError, NoPathError
+from companion.roadmap.gridpaths import shortest_path
 
 __all__ = ["grid_astar", "pyastar2d_path", "octile_length", "SQRT2"]
 
@@ -69,66 +65,6 @@ def octile_length(path_rc: np.ndarray) -> float:
     return float(len(steps) - diagonal) + diagonal * SQRT2
 
 
-def _astar_kernel(free: np.ndarray, start_rc: tuple[int, int], goal_rc: tuple[int, int]) -> list[int] | None:
-    """Flat padded indices from start to goal, or None when the goal is unreachable."""
-    rows, cols = free.shape
-    w = cols + 2
-    padded = np.zeros((rows + 2, w), dtype=np.uint8)
-    padded[1:-1, 1:-1] = free
-    free_flat = padded.tobytes()  # side checks for diagonals (bytes indexing is fast)
-    open_ok = bytearray(free_flat)  # free and not yet expanded
-
-    gr, gc = goal_rc[0] + 1, goal_rc[1] + 1
-    dr = np.abs(np.arange(rows + 2, dtype=np.float64) - gr)[:, None]
-    dc = np.abs(np.arange(w, dtype=np.float64) - gc)[None, :]
-    h: list[float] = (np.maximum(dr, dc) + (SQRT2 - 1.0) * np.minimum(dr, dc)).ravel().tolist()
-
-    n = (rows + 2) * w
-    g: list[float] = [math.inf] * n
-    parent: list[int] = [-1] * n
-    start = (start_rc[0] + 1) * w + start_rc[1] + 1
-    goal = gr * w + gc
-
-    ortho = (-w, w, -1, 1)
-    # (offset, first side, second side): both sides must be free (no corner cutting)
-    diag = ((-w - 1, -w, -1), (-w + 1, -w, 1), (w - 1, w, -1), (w + 1, w, 1))
-    heappush, heappop = heapq.heappush, heapq.heappop
-    sqrt2 = SQRT2
-
-    g[start] = 0.0
-    heap: list[tuple[float, float, int]] = [(h[start], -0.0, start)]
-    while heap:
-        _, neg_g, u = heappop(heap)
-        if not open_ok[u]:
-            continue  # stale entry of a cell already expanded
-        if u == goal:
-            break
-        open_ok[u] = 0
-        gu = -neg_g
-        nv = gu + 1.0
-        for d in ortho:
-            v = u + d
-            if open_ok[v] and nv < g[v]:
-                g[v] = nv
-                parent[v] = u
-                heappush(heap, (nv + h[v], -nv, v))
-        nv = gu + sqrt2
-        for d, a, b in diag:
-            v = u + d
-            if open_ok[v] and free_flat[u + a] and free_flat[u + b] and nv < g[v]:
-                g[v] = nv
-                parent[v] = u
-                heappush(heap, (nv + h[v], -nv, v))
-    else:
-        return None
-
-    out = [goal]
-    while out[-1] != start:
-        out.append(parent[out[-1]])
-    out.reverse()
-    return out
-
-
 def grid_astar(
     free: np.ndarray, start_rc: tuple[int, int], goal_rc: tuple[int, int]
 ) -> tuple[np.ndarray, float]:
@@ -158,12 +94,9 @@ def grid_astar(
     grid = _check_query(free, start_rc, goal_rc)
     s = (int(start_rc[0]), int(start_rc[1]))
     t = (int(goal_rc[0]), int(goal_rc[1]))
-    flat = _astar_kernel(grid, s, t)
-    if flat is None:
+    path = shortest_path(grid, s, t)
+    if path is None:
         raise NoPathError(f"no path from (row, col) = {s} to {t}: they lie in different free regions")
-    w = grid.shape[1] + 2
-    idx = np.asarray(flat, dtype=np.int64)
-    path = np.stack([idx // w - 1, idx % w - 1], axis=1)
     return path, octile_length(path)
 
 

@@ -2,15 +2,16 @@
 
 Wherever a free region holds more than one roadmap component, the components are joined: first by the
 shortest collision-free straight bridges between their vertices (Kruskal over candidate pairs from a KD-tree,
-shortest first), then, for components that no straight segment can join (around a corner), by a grid path
-from one component to the nearest other, whose cells become vertices. A free region without any vertex gets
+shortest first), then, for components that no straight segment can join (around a corner), by grid paths
+whose cells become vertices: one multi-source shortest-path pass over the region
+(:func:`companion.roadmap.gridpaths.spanning_paths`, 8-connected, no corner cutting) gives each cell its
+nearest vertex, and a minimum spanning tree of the cheapest contacts between the components' fronts picks
+the paths. A free region without any vertex gets
 one at its most open cell (the maximum of the distance transform). Afterwards every free region holds
 exactly one component, so every query whose start and goal share a free region has a path.
 """
 
 from __future__ import annotations
-
-from collections import deque
 
 import numpy as np
 from scipy import ndimage
@@ -18,11 +19,14 @@ from scipy.spatial import cKDTree
 
 from companion.roadmap.collision import segments_collide
 from companion.roadmap.components import UnionFind, component_ids
+from companion.roadmap.gridpaths import spanning_paths
 
 __all__ = ["repair_roadmap"]
 
 _CANDIDATES_PER_VERTEX = 8
-_NEIGHBOURS_8 = ((-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1))
+# Grid bridges are first searched within this many cells of the components to be joined (doubled until
+# they are joined): a bridge is short next to the region it crosses.
+_BRIDGE_RADIUS_PX = 32
 
 
 def repair_roadmap(
@@ -54,8 +58,7 @@ def repair_roadmap(
     present[region_of] = True
     missing = np.flatnonzero(~present[1:]) + 1
     if missing.size:
-        dist = ndimage.distance_transform_edt(free)
-        best = np.asarray(ndimage.maximum_position(dist, labels, missing), dtype=np.int64).reshape(-1, 2)
+        best = _most_open_cells(free, labels, missing)
         v_arr = np.concatenate([v_arr, best])
         region_of = labels[v_arr[:, 0], v_arr[:, 1]]
         report["seeded_regions"] = int(missing.size)
@@ -66,15 +69,21 @@ def repair_roadmap(
     broken = regions[per_region > 1]
     if broken.size == 0:
         return v_arr, e_arr, report
-    verts = [(int(r), int(c)) for r, c in v_arr.tolist()]
     uf = UnionFind(len(v_arr))
-    for a, b in e_arr.tolist():
-        uf.union(a, b)
+    _, representative, of_comp = np.unique(comp, return_index=True, return_inverse=True)
+    uf.parent = representative[of_comp].tolist()  # the components as a union-find forest, one level deep
     new_edges: list[tuple[int, int]] = []
-    vertex_of = {cell: i for i, cell in enumerate(verts)}
+    vertex_at = np.full(free.shape, -1, dtype=np.int64)  # vertex id of each cell, -1 for none
+    vertex_at[v_arr[:, 0], v_arr[:, 1]] = np.arange(len(v_arr))
+    added: list[np.ndarray] = []  # grid-bridge cells that became vertices, in id order
+    n_vertices = len(v_arr)
     xy = v_arr[:, ::-1].astype(np.float64)
-    for region in broken.tolist():
-        idx = np.flatnonzero(region_of == region)
+    boxes = ndimage.find_objects(labels)
+    by_region = np.argsort(region_of, kind="stable")
+    first = np.searchsorted(region_of[by_region], broken)
+    last = np.searchsorted(region_of[by_region], broken, side="right")
+    for region, i0, i1 in zip(broken.tolist(), first.tolist(), last.tolist(), strict=True):
+        idx = by_region[i0:i1]
         # Candidate straight bridges: each vertex to its nearest vertices of the region in other components.
         kk = min(_CANDIDATES_PER_VERTEX + 1, idx.size)
         d, nb = cKDTree(v_arr[idx]).query(v_arr[idx], k=kk)
@@ -90,73 +99,79 @@ def repair_roadmap(
             if uf.union(a, b):
                 new_edges.append((min(a, b), max(a, b)))
                 report["straight_bridges"] += 1
-        # What straight segments could not join: grid paths, nearest other component first.
+        # What straight segments could not join: grid paths, one multi-source pass over the region (a
+        # minimum spanning tree of the cheapest contacts between the components' fronts).
+        roots = np.array([uf.find(i) for i in idx.tolist()], dtype=np.int64)
+        if np.all(roots == roots[0]):
+            continue
+        box = boxes[region - 1]
+        rs, cs = box[0].start, box[1].start
+        in_region = labels[box] == region
+        local = v_arr[idx] - (rs, cs)
+        radius = _BRIDGE_RADIUS_PX
         while True:
-            roots = {uf.find(int(i)) for i in idx}
-            if len(roots) <= 1:
+            passable, whole = _bridge_domain(in_region, local, roots, radius)
+            inside = passable[local[:, 0], local[:, 1]]
+            for path in spanning_paths(passable, local[inside], roots[inside]):
+                cells = path + (rs, cs)
+                ids = vertex_at[cells[:, 0], cells[:, 1]]
+                new = ids < 0  # the ends are vertices; inner cells may be earlier bridges' cells
+                ids[new] = n_vertices + np.arange(int(new.sum()))
+                n_vertices += int(new.sum())
+                vertex_at[cells[new, 0], cells[new, 1]] = ids[new]
+                added.append(cells[new])
+                uf.parent.extend(ids[new].tolist())
+                report["grid_bridge_vertices"] += int(new.sum())
+                for a, b in zip(ids[:-1].tolist(), ids[1:].tolist(), strict=True):
+                    new_edges.append((min(a, b), max(a, b)))
+                    uf.union(a, b)
+                report["grid_bridges"] += 1
+            roots = np.array([uf.find(i) for i in idx.tolist()], dtype=np.int64)
+            if whole or np.all(roots == roots[0]):
                 break
-            root = uf.find(int(idx[0]))
-            path = _grid_bridge(free, v_arr, idx, [uf.find(int(i)) == root for i in idx])
-            if path is None:  # cannot happen inside one 4-connected region; stop rather than loop
-                break
-            cells, hit_vertex = path
-            prev = vertex_of[cells[0]]
-            for cell in [*cells[1:], None]:
-                if cell is None:
-                    cell_vertex = hit_vertex
-                elif cell in vertex_of:
-                    cell_vertex = vertex_of[cell]
-                else:
-                    verts.append(cell)
-                    cell_vertex = vertex_of[cell] = len(verts) - 1
-                    uf.parent.append(cell_vertex)
-                    report["grid_bridge_vertices"] += 1
-                new_edges.append((min(prev, cell_vertex), max(prev, cell_vertex)))
-                uf.union(prev, cell_vertex)
-                prev = cell_vertex
-            report["grid_bridges"] += 1
-            if len(verts) != len(v_arr):
-                v_arr = np.asarray(verts, dtype=np.int64)
-                comp = np.concatenate([comp, np.full(len(v_arr) - len(comp), -1)])
-                region_of = np.concatenate([region_of, np.full(len(v_arr) - len(region_of), region)])
-                idx = np.flatnonzero(region_of == region)
+            radius *= 2
     all_edges = np.concatenate([e_arr, np.asarray(new_edges, dtype=np.int64).reshape(-1, 2)])
-    return np.asarray(verts, dtype=np.int64).reshape(-1, 2), np.unique(all_edges, axis=0), report
+    v_all = np.concatenate([v_arr, *added]) if added else v_arr
+    return v_all, np.unique(all_edges, axis=0), report
 
 
-def _grid_bridge(
-    free: np.ndarray, v_arr: np.ndarray, idx: np.ndarray, in_group: list[bool]
-) -> tuple[list[tuple[int, int]], int] | None:
-    """Breadth-first search over free cells (8-connected, no corner cutting) from the group's vertices to
-    the nearest vertex outside it. Returns (cells from a group vertex to the cell before the hit vertex, the
-    hit vertex index)."""
-    h, w = free.shape
-    target: dict[tuple[int, int], int] = {}
-    parent: dict[tuple[int, int], tuple[int, int] | None] = {}
-    queue: deque[tuple[int, int]] = deque()
-    for i, member in zip(idx.tolist(), in_group, strict=True):
-        cell = (int(v_arr[i, 0]), int(v_arr[i, 1]))
-        if member:
-            if cell not in parent:
-                parent[cell] = None
-                queue.append(cell)
-        else:
-            target[cell] = i
-    while queue:
-        r, c = queue.popleft()
-        for dr, dc in _NEIGHBOURS_8:
-            nr, nc = r + dr, c + dc
-            if not (0 <= nr < h and 0 <= nc < w) or not free[nr, nc] or (nr, nc) in parent:
-                continue
-            if dr and dc and not (free[r + dr, c] and free[r, c + dc]):
-                continue
-            parent[(nr, nc)] = (r, c)
-            if (nr, nc) in target:
-                cells = []
-                cur: tuple[int, int] | None = (r, c)
-                while cur is not None:
-                    cells.append(cur)
-                    cur = parent[cur]
-                return cells[::-1], target[(nr, nc)]
-            queue.append((nr, nc))
-    return None
+def _bridge_domain(
+    in_region: np.ndarray, local: np.ndarray, roots: np.ndarray, radius: int
+) -> tuple[np.ndarray, bool]:
+    """Where the grid bridges of one region are searched: the region's cells within ``radius`` (a box) of
+    the vertices of every component but the largest, which the others only have to reach. Returns
+    (passable bool like ``in_region``, whether that is the whole region)."""
+    h, w = in_region.shape
+    if radius >= max(h, w):
+        return in_region, True
+    groups, inverse, counts = np.unique(roots, return_inverse=True, return_counts=True)
+    order = np.argsort(inverse, kind="stable")
+    starts = np.searchsorted(inverse[order], np.arange(groups.size))
+    r_lo = np.minimum.reduceat(local[order, 0], starts) - radius
+    r_hi = np.maximum.reduceat(local[order, 0], starts) + radius + 1
+    c_lo = np.minimum.reduceat(local[order, 1], starts) - radius
+    c_hi = np.maximum.reduceat(local[order, 1], starts) + radius + 1
+    mask = np.zeros_like(in_region)
+    largest = int(np.argmax(counts))
+    for g in range(groups.size):
+        if g != largest:
+            mask[max(r_lo[g], 0) : r_hi[g], max(c_lo[g], 0) : c_hi[g]] = True
+    return in_region & mask, False
+
+
+def _most_open_cells(free: np.ndarray, labels: np.ndarray, regions: np.ndarray) -> np.ndarray:
+    """The cell of each region farthest from every non-free cell (Euclidean), the first in raster order
+    among equals: int (len(regions), 2)."""
+    import cv2
+
+    # OpenCV's exact (Felzenszwalb) transform, 10x faster than scipy's; values float32.
+    dist = cv2.distanceTransform(free.view(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    wanted = np.zeros(int(labels.max()) + 1, dtype=bool)
+    wanted[regions] = True
+    flat = np.flatnonzero(wanted[labels.reshape(-1)])
+    lab = labels.reshape(-1)[flat]
+    order = np.lexsort((flat, -dist.reshape(-1)[flat], lab))  # per region: farthest first, then raster order
+    first = order[np.r_[True, lab[order][1:] != lab[order][:-1]]]
+    pick = dict(zip(lab[first].tolist(), flat[first].tolist(), strict=True))
+    cells = np.array([pick[int(r)] for r in regions], dtype=np.int64)
+    return np.stack([cells // free.shape[1], cells % free.shape[1]], axis=1)

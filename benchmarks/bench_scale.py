@@ -1,0 +1,227 @@
+"""Planning at scale: roadmap builds on nav2-sized maps, the SkelUnet fragment join, grid A*.
+
+Prints Markdown tables of medians with ratios to peers measured in the same run:
+
+* roadmap build per stage (skeleton, polygons, graph, repair) of ``skelunet`` and ``zhang-suen``
+  (``make_planner(method).prepare(grid)``) against scikit-image's Zhang-Suen
+  (``skeletonize(method="zhang")``) of the same grid, on two stand-ins of navigation2's maps (the depot,
+  604 × 307 at 0.05 m, and the warehouse, 1674 × 1006 at 0.03 m; the nav2 maps themselves are not shipped:
+  the stand-ins tile the project's indoor maps and upsample them to that size and cell) and on the shared
+  ROS and MovingAI maps at native size;
+* the fragment join (``join_fragments``) against the network's forward pass on a 1024² map tiled from
+  16 × 16 paper-style 64² dungeons;
+* grid A* (``grid_astar``) against pyastar2d (C++) and the pure-Python A* this project used before, on
+  dungeons of 64², 256² and 1024².
+
+    python benchmarks/bench_scale.py [--quick] [--out table.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import heapq
+import math
+import sys
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+from skimage.morphology import skeletonize
+from timing import median_ms  # benchmarks/timing.py, beside this script
+
+from companion.maps.dungeon import DungeonParams, generate_dungeons
+from companion.maps.grid import OccupancyGrid
+from companion.maps.indoor import generate_indoor_map
+from companion.maps.io import load_map
+from companion.maps.regions import PATH_CONNECTIVITY, free_regions
+from companion.roadmap.grid_astar import grid_astar, pyastar2d_path
+from companion.roadmap.planners import make_planner
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+STAGES = ("skeleton", "polygons", "graph", "repair")
+PAPER_M = 0.125
+
+
+def nav2_stand_in(shape: tuple[int, int], resolution_m: float, seed: int) -> OccupancyGrid:
+    """A map of ``shape`` cells at ``resolution_m`` with indoor character: 64² indoor maps (house,
+    warehouse, clutter, dungeon) at the paper's 0.125 m tiled over the same extent, doors cut between
+    neighbouring tiles, upsampled (nearest) to ``resolution_m`` and cropped to ``shape``."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    h_m, w_m = shape[0] * resolution_m, shape[1] * resolution_m
+    th, tw = math.ceil(h_m / PAPER_M / 64), math.ceil(w_m / PAPER_M / 64)
+    fams = ("house", "warehouse", "clutter", "dungeon")
+    tiles = [[generate_indoor_map(fams[int(rng.integers(len(fams)))], rng) for _ in range(tw)] for _ in range(th)]
+    coarse = np.block(tiles)
+    for i in range(th):  # doors 8 cells wide through the tile seams, so the map holds a few big regions
+        for j in range(tw):
+            r, c = i * 64 + 28, j * 64 + 28
+            if j + 1 < tw:
+                coarse[r : r + 8, (j + 1) * 64 - 12 : (j + 1) * 64 + 12] = 0
+            if i + 1 < th:
+                coarse[(i + 1) * 64 - 12 : (i + 1) * 64 + 12, c : c + 8] = 0
+    coarse[0] = coarse[-1] = coarse[:, 0] = coarse[:, -1] = 1
+    f = PAPER_M / resolution_m
+    fine = cv2.resize(coarse, (round(coarse.shape[1] * f), round(coarse.shape[0] * f)), interpolation=0)
+    return OccupancyGrid.from_obstacles(fine[: shape[0], : shape[1]], resolution_m=resolution_m)
+
+
+def shared_maps() -> dict[str, OccupancyGrid]:
+    """The shared ROS maps and MovingAI maps at native size (those with at least 64² cells)."""
+    out: dict[str, OccupancyGrid] = {}
+    for p in sorted((SHARED / "ros_maps").glob("*/*.yaml")) + sorted((SHARED / "movingai").glob("*.map")):
+        g = load_map(p)
+        if g.shape[0] * g.shape[1] >= 64 * 64:
+            out[p.parent.name if p.suffix == ".yaml" else p.stem] = g
+    return out
+
+
+def bench_build(grid: OccupancyGrid, repeats: int) -> dict[str, float]:
+    row: dict[str, float] = {}
+    free = grid.free.copy()
+    row["skimage zhang (peer)"] = median_ms(lambda: skeletonize(free, method="zhang"), repeats, warmup=1)
+    for method, tag in (("skelunet", "oss"), ("zhang-suen", "zs")):
+        planner = make_planner(method)
+        planner.prepare(grid)  # warm-up: model load, caches
+        runs = [planner.prepare(grid) for _ in range(repeats)]
+        for stage in STAGES:
+            row[f"{tag} {stage}"] = float(np.median([r.get(stage, 0.0) for r in runs]))
+        row[f"{tag} build"] = float(np.median([sum(r.get(s, 0.0) for s in STAGES) for r in runs]))
+        row[f"{tag} build − polygons"] = float(
+            np.median([sum(r.get(s, 0.0) for s in STAGES if s != "polygons") for r in runs])
+        )
+    return row
+
+
+def tiled_dungeons(tiles: int, seed: int) -> OccupancyGrid:
+    maps, _ = generate_dungeons(tiles * tiles, seed=seed)
+    rows = [np.concatenate(list(maps[i * tiles : (i + 1) * tiles]), axis=1) for i in range(tiles)]
+    return OccupancyGrid.from_obstacles(np.concatenate(rows, axis=0))
+
+
+def bench_join(repeats: int, seed: int) -> dict[str, float]:
+    from companion.skeleton import get_skeletonizer
+    from companion.skeleton.join import join_fragments
+
+    grid = tiled_dungeons(16, seed)
+    sk = get_skeletonizer("skelunet")
+    free = grid.free
+    prob = sk.probability(free)
+    skel = (prob >= sk.threshold) & free
+    net = median_ms(partial(sk.probability, free), repeats, warmup=1)
+    join = median_ms(partial(join_fragments, skel, prob, free), repeats, warmup=1)
+    return {"network forward (1024²)": net, "join_fragments (1024²)": join}
+
+
+def python_astar(free: np.ndarray, s: tuple[int, int], t: tuple[int, int]) -> float:
+    """The pure-Python A* the project shipped before (octile, no corner cutting): its length in cells."""
+    rows, cols = free.shape
+    w = cols + 2
+    padded = np.zeros((rows + 2, w), dtype=np.uint8)
+    padded[1:-1, 1:-1] = free
+    free_flat = padded.tobytes()
+    open_ok = bytearray(free_flat)
+    gr, gc = t[0] + 1, t[1] + 1
+    dr = np.abs(np.arange(rows + 2, dtype=np.float64) - gr)[:, None]
+    dc = np.abs(np.arange(w, dtype=np.float64) - gc)[None, :]
+    h = (np.maximum(dr, dc) + (math.sqrt(2) - 1.0) * np.minimum(dr, dc)).ravel().tolist()
+    g = [math.inf] * ((rows + 2) * w)
+    start, goal = (s[0] + 1) * w + s[1] + 1, gr * w + gc
+    diag = ((-w - 1, -w, -1), (-w + 1, -w, 1), (w - 1, w, -1), (w + 1, w, 1))
+    g[start] = 0.0
+    heap = [(h[start], -0.0, start)]
+    while heap:
+        _, neg_g, u = heapq.heappop(heap)
+        if not open_ok[u]:
+            continue
+        if u == goal:
+            return g[u]
+        open_ok[u] = 0
+        nv = -neg_g + 1.0
+        for d in (-w, w, -1, 1):
+            v = u + d
+            if open_ok[v] and nv < g[v]:
+                g[v] = nv
+                heapq.heappush(heap, (nv + h[v], -nv, v))
+        nv = -neg_g + math.sqrt(2)
+        for d, a, b in diag:
+            v = u + d
+            if open_ok[v] and free_flat[u + a] and free_flat[u + b] and nv < g[v]:
+                g[v] = nv
+                heapq.heappush(heap, (nv + h[v], -nv, v))
+    return math.inf
+
+
+def bench_astar(size: int, n_queries: int, repeats: int, seed: int) -> dict[str, float]:
+    params = DungeonParams() if size == 64 else DungeonParams().scaled(size)
+    maps, _ = generate_dungeons(3, seed=seed, params=params)
+    rng = np.random.default_rng(seed)
+    acc: dict[str, list[float]] = {}
+    for m in maps:
+        grid = OccupancyGrid.from_obstacles(m)
+        labels, _ = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
+        biggest = np.argmax(np.bincount(labels.ravel())[1:]) + 1
+        cells = np.argwhere(labels == biggest)
+        for a, b in cells[rng.integers(0, len(cells), size=(n_queries, 2))]:
+            s, t = (int(a[0]), int(a[1])), (int(b[0]), int(b[1]))
+            acc.setdefault("pyastar2d (peer)", []).append(median_ms(partial(pyastar2d_path, grid.free, s, t), repeats))
+            acc.setdefault("grid_astar", []).append(median_ms(partial(grid_astar, grid.free, s, t), repeats))
+            acc.setdefault("pure-Python A* (before)", []).append(median_ms(partial(python_astar, grid.free, s, t), 1))
+    return {k: float(np.median(v)) for k, v in acc.items()}
+
+
+def table(title: str, results: dict[str, dict[str, float]], peer: str) -> str:
+    keys: list[str] = []
+    for r in results.values():
+        keys.extend(k for k in r if k not in keys)
+    lines = [f"| {title} | " + " | ".join(results) + " |", "|---|" + "---|" * len(results)]
+    for k in keys:
+        cells = []
+        for r in results.values():
+            if k not in r:
+                cells.append("–")
+                continue
+            ratio = f" ({r[k] / r[peer]:.2f}×)" if peer in r and k != peer and r[peer] > 0 else ""
+            cells.append(f"{r[k]:.1f}{ratio}")
+        lines.append(f"| {k} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="fewer repeats, no shared maps")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--only", choices=("build", "join", "astar"), help="run one section")
+    ap.add_argument("--out", type=Path)
+    args = ap.parse_args(argv)
+    reps = 1 if args.quick else 3
+    out = []
+    if args.only in (None, "build"):
+        grids = {
+            "depot-like 604×307": nav2_stand_in((307, 604), 0.05, args.seed),
+            "warehouse-like 1674×1006": nav2_stand_in((1006, 1674), 0.03, args.seed + 1),
+        }
+        if not args.quick:
+            grids.update(shared_maps())
+        builds = {}
+        for name, g in grids.items():
+            print(f"build {name} {g.shape}", file=sys.stderr, flush=True)
+            builds[name] = bench_build(g, reps)
+        out.append(table("roadmap build (median ms)", builds, "skimage zhang (peer)"))
+    if args.only in (None, "join"):
+        out.append(table("join vs network (median ms)", {"tiled 16×16 dungeons": bench_join(reps, args.seed)},
+                         "network forward (1024²)"))
+    if args.only in (None, "astar"):
+        plan = {64: (10, 5), 256: (6, 3), 1024: (3, 1)} if not args.quick else {64: (4, 3), 256: (3, 1), 1024: (2, 1)}
+        res = {f"{s}²": bench_astar(s, q, r, args.seed) for s, (q, r) in plan.items()}
+        out.append(table("grid A* query (median ms)", res, "pyastar2d (peer)"))
+    text = "Ratios in parentheses: to the peer row, measured in the same run.\n\n" + "\n\n".join(out)
+    print(text)
+    if args.out:
+        args.out.write_text(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
