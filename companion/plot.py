@@ -23,7 +23,7 @@ def _draw(
     start_rc: tuple[int, int],
     goal_rc: tuple[int, int],
 ) -> None:
-    from matplotlib.collections import LineCollection
+    from matplotlib.collections import LineCollection  # matplotlib (~0.1 s) loads only when a plot is drawn
 
     h, w = grid.shape
     ax.imshow(
@@ -66,7 +66,7 @@ def plot_plans(
     goal_rc: tuple[int, int],
 ) -> Path:
     """Write a PNG with one panel per entry of ``panels`` (keys: title, roadmap, path_rc, smoothed_rc)."""
-    import matplotlib
+    import matplotlib  # loaded only when a plot is drawn (~0.1 s); headless backend before pyplot
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

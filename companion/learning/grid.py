@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from companion.learning.config import SkelUnetConfig
+from companion.learning.train import train
 
 __all__ = ["grid_search"]
 
@@ -18,8 +19,6 @@ def grid_search(cfg: SkelUnetConfig, data: Any, *, progress: bool = True) -> lis
     """Train one run per (loss, optimizer, lr) of ``cfg.grid_search`` (``epochs`` each, lr constant, the
     rest from ``cfg.train``), each in ``<grid out_dir>/<loss>_<optimizer>_<lr>``, resuming finished or
     interrupted runs; writes ``grid.csv`` and returns its rows."""
-    from companion.learning.train import train
-
     g = cfg.grid_search
     out = Path(g.out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -304,7 +304,7 @@ def _write_curve(out: Path, history: list[dict]) -> None:
 def _plot_curve(out: Path, history: list[dict]) -> None:
     if not history:
         return
-    import matplotlib
+    import matplotlib  # loaded only when a curve is drawn; headless backend before pyplot
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
