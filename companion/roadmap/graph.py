@@ -25,7 +25,7 @@ from companion.maps.grid import OccupancyGrid
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.roadmap.collision import segment_collides, segments_collide
 from companion.roadmap.components import component_ids
-from companion.roadmap.grid_astar import grid_astar
+from companion.roadmap.gridpaths import nearest_path
 
 __all__ = ["Roadmap", "RoadmapPath", "knn_edges", "check_query", "DEFAULT_K"]
 
@@ -247,10 +247,12 @@ class Roadmap:
         in_region = np.flatnonzero(self.vertex_region == region)
         if in_region.size == 0:
             raise NoPathError(f"the roadmap has no vertex in the free region of the {what}")
-        target = int(in_region[np.argmin(np.hypot(*(self.vertices_rc[in_region] - cell).T))])
-        tr, tc = self.vertices_rc[target]
-        grid_path, _ = grid_astar(self.grid.free, cell, (int(tr), int(tc)))
-        return target, [(int(r), int(c)) for r, c in grid_path[:-1]]
+        # The nearest by grid path (8-connected, no corner cutting), one compiled multi-target search.
+        found = nearest_path(self._labels == region, cell, self.vertices_rc[in_region])
+        if found is None:  # cannot happen: the region's vertices lie in the region
+            raise NoPathError(f"no grid path from the {what} to the roadmap")
+        grid_path, nearest = found
+        return int(in_region[nearest]), [(int(r), int(c)) for r, c in grid_path[:-1].tolist()]
 
     def _astar(self, s: int, g: int) -> tuple[list[int], float]:
         """A* from vertex s to vertex g; the Euclidean distance to g is admissible and consistent, since
