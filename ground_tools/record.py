@@ -199,13 +199,15 @@ def run(opts: RecordOptions, *, stop: threading.Event | None = None, ready: Any 
     ctx = foxglove.Context()
     server: LiveServer | None = None
     try:
+        if opts.foxglove_ws_port is not None:  # first: a busy port leaves no file behind
+            server = start_live_server(ctx, port=opts.foxglove_ws_port)
         try:
             mcap_writer = foxglove.open_mcap(str(out), allow_overwrite=opts.overwrite, context=ctx)
         except Exception as exc:
+            if server is not None:
+                server.stop()
             raise RecordError(f"cannot write {out}: {exc}") from None
         try:
-            if opts.foxglove_ws_port is not None:
-                server = start_live_server(ctx, port=opts.foxglove_ws_port)
             q: queue.Queue = queue.Queue()
             writer = _Writer(ctx)
             failures: list[BaseException] = []

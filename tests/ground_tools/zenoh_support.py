@@ -272,10 +272,7 @@ class Tool:
 
 
 def start_tool(*args: str, cwd: Path | None = None) -> Tool:
-    if (REPO / "ground_tools" / "__main__.py").exists():
-        cmd = [sys.executable, "-m", "ground_tools", *args]
-    else:  # until the package's command line lands: each tool module runs on its own
-        cmd = [sys.executable, "-m", f"ground_tools.{args[0]}", *args[1:]]
+    cmd = [sys.executable, "-m", "ground_tools", *args]
     proc = subprocess.Popen(
         cmd,
         cwd=str(cwd or REPO),
