@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.ndimage import distance_transform_edt
 
 from companion.errors import InputError
 from companion.maps.grid import OccupancyGrid
@@ -236,20 +237,42 @@ def _clearance(
     off = np.arange(-m, m + 1, dtype=np.int64)
     dc = np.tile(off, off.size)  # column offsets of the (2m + 1)^2 window
     dv = np.repeat(off, off.size)  # row offsets, counted upwards
-    out = np.empty(xy_m.shape[0])
+    out = np.full(xy_m.shape[0], np.inf)
+    todo = np.flatnonzero(_maybe_within(occ, u, h - 1 - v, reach_m / res, outside_is_obstacle))
     chunk = max(1, _MAX_BLOCK // dc.size)
-    for s in range(0, xy_m.shape[0], chunk):
-        col = u[s : s + chunk, None] + dc[None, :]
-        vb = v[s : s + chunk, None] + dv[None, :]
+    for s in range(0, todo.size, chunk):
+        i = todo[s : s + chunk]
+        col = u[i, None] + dc[None, :]
+        vb = v[i, None] + dv[None, :]
         row = h - 1 - vb
         inside = (col >= 0) & (col < w) & (row >= 0) & (row < h)
         occupied = np.where(inside, occ[np.clip(row, 0, h - 1), np.clip(col, 0, w - 1)], outside_is_obstacle)
         lo = np.stack([x0 + col * res, y0 + vb * res], axis=-1)
         hi = np.stack([x0 + (col + 1) * res, y0 + (vb + 1) * res], axis=-1)
-        _, dist2 = disc_square_distance_m(xy_m[s : s + chunk, None, :], lo, hi)
+        _, dist2 = disc_square_distance_m(xy_m[i, None, :], lo, hi)
         dist2 = np.where(occupied & (dist2 <= reach_m * reach_m), dist2, np.inf)
-        out[s : s + chunk] = dist2.min(axis=1)
+        out[i] = dist2.min(axis=1)
     return out
+
+
+def _maybe_within(
+    occ: np.ndarray, col: np.ndarray, row: np.ndarray, reach_cells: float, outside_is_obstacle: bool
+) -> np.ndarray:
+    """Which samples may have an occupied square within ``reach_cells``: a cheap, safe pre-filter.
+
+    From a sample in cell A to the square of an obstacle cell B is at least |centre A - centre B| - sqrt2
+    cells (half a diagonal at each end), so a sample whose cell is farther than reach + sqrt2 from every
+    obstacle cell centre cannot be within reach. Samples off the map are always kept.
+    """
+    h, w = occ.shape
+    inside = (col >= 0) & (col < w) & (row >= 0) & (row < h)
+    # The nearest cells beyond the edge are the ring just outside it.
+    ring = np.pad(occ, 1, constant_values=outside_is_obstacle)
+    if not ring.any():
+        return ~inside
+    cc = distance_transform_edt(~ring)[1:-1, 1:-1]  # cells from each centre to the nearest obstacle centre
+    near = cc[np.clip(row, 0, h - 1), np.clip(col, 0, w - 1)] <= reach_cells + math.sqrt(2.0) + 1e-9
+    return ~inside | near
 
 
 def footprint_collisions(

@@ -26,6 +26,7 @@ import math
 from typing import Literal
 
 import numpy as np
+from scipy.ndimage import distance_transform_edt
 
 from companion.errors import InputError
 from companion.maps.grid import OccupancyGrid
@@ -139,8 +140,6 @@ def _nearest_obstacle_dist(occ: np.ndarray, rows: np.ndarray, cols: np.ndarray) 
     """
     if not occ.any():
         return np.full(rows.shape, np.inf)
-    from scipy.ndimage import distance_transform_edt
-
     idx = distance_transform_edt(~occ, return_distances=False, return_indices=True)
     dr = idx[0][rows, cols].astype(np.int64) - rows
     dc = idx[1][rows, cols].astype(np.int64) - cols

@@ -186,26 +186,34 @@ def test_disc_square_distance_against_dense_sampling_of_the_square() -> None:
 
 def test_footprint_against_dense_sampling_of_the_disc_on_random_maps() -> None:
     rng = np.random.default_rng(2024)
-    for _ in range(25):
-        h, w = rng.integers(3, 14, size=2)
+    for trial in range(30):
+        h, w = rng.integers(3, 14, size=2) if trial < 20 else rng.integers(30, 60, size=2)
         res = float(rng.uniform(0.05, 0.3))
         origin = tuple(rng.uniform(-3, 3, 2))
-        occ = rng.random((h, w)) < rng.uniform(0.05, 0.4)
+        # the large maps are sparse, so that the distance pre-filter skips most samples
+        occ = rng.random((h, w)) < (rng.uniform(0.05, 0.4) if trial < 20 else rng.uniform(0.002, 0.01))
         grid = OccupancyGrid.from_obstacles(occ, resolution_m=res, origin_m=origin)
         radius = float(rng.uniform(0.2, 2.5) * res)
         lo_m = np.array(origin)
         hi_m = lo_m + res * np.array([w, h])
         traj = rng.uniform(lo_m, hi_m, size=(6, 2))
-        opts = FootprintOptions(radius_m=radius, near_margin_m=0.0, outside_is_obstacle=False)
+        near_m = float(rng.uniform(0.0, 3.0) * res)
+        outside = bool(trial % 2)
+        opts = FootprintOptions(radius_m=radius, near_margin_m=near_m, outside_is_obstacle=outside)
         rep = footprint_collisions(grid, traj, opts)
         # the window search against all occupied squares of the map
         rows, cols = np.nonzero(occ)
         sq_lo = np.stack([origin[0] + cols * res, origin[1] + (h - 1 - rows) * res], axis=1)
         all_d, _ = disc_square_distance_m(rep.samples_xy_m[:, None, :], sq_lo[None], sq_lo[None] + res)
         brute = all_d.min(axis=1) if rows.size else np.full(rep.n_samples, np.inf)
+        if outside:  # the four half-planes beyond the map's edges
+            lo_d = np.minimum(rep.samples_xy_m - lo_m, hi_m - rep.samples_xy_m).min(axis=1)
+            brute = np.minimum(brute, np.maximum(lo_d, 0.0))
         within = brute <= radius
         assert np.array_equal(rep.collision, within)
-        assert np.allclose(rep.clearance_m[within], brute[within])
+        reach = brute <= radius + near_m
+        assert np.array_equal(rep.near, reach & ~within)
+        assert np.allclose(rep.clearance_m[reach], brute[reach]) and np.all(np.isinf(rep.clearance_m[~reach]))
         # dense points of each disc (boundary included), looked up in the map
         k = 41
         g = np.linspace(-radius, radius, k)
@@ -221,7 +229,7 @@ def test_footprint_against_dense_sampling_of_the_disc_on_random_maps() -> None:
             col = np.floor((pts[:, 0] - origin[0]) / res).astype(int)
             vb = np.floor((pts[:, 1] - origin[1]) / res).astype(int)
             ok = (col >= 0) & (col < w) & (vb >= 0) & (vb < h)
-            hit = bool(occ[h - 1 - vb[ok], col[ok]].any())
+            hit = bool(occ[h - 1 - vb[ok], col[ok]].any()) or (outside and not ok.all())
             if hit:
                 assert rep.collision[i], f"sample {c} touches an obstacle but was not flagged"
             if rep.collision[i] and rep.clearance_m[i] < radius - 2 * h_step:
