@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["segments_collide", "segment_collides", "touched_cells"]
+__all__ = ["segments_collide", "segment_collides", "segments_min", "touched_cells"]
 
 
 def _to_doubled(points: np.ndarray) -> np.ndarray:
@@ -163,3 +163,23 @@ def segment_collides(blocked: np.ndarray, p0: tuple[float, float], p1: tuple[flo
             if not (0 <= col < n_major and 0 <= row < n_minor) or is_blocked(col, row):
                 return True
     return False
+
+
+def segments_min(field: np.ndarray, p0: np.ndarray, p1: np.ndarray, *, outside: float = 0.0) -> np.ndarray:
+    """The smallest value of ``field`` (H, W) over the cells each segment touches (the same exact cells
+    as :func:`segments_collide`); a touched cell off the map counts as ``outside``. Float (N,)."""
+    p0 = np.asarray(p0).reshape(-1, 2)
+    p1 = np.asarray(p1).reshape(-1, 2)
+    if p0.shape != p1.shape:
+        raise ValueError(f"p0 and p1 must have the same shape, got {p0.shape} and {p1.shape}")
+    n = p0.shape[0]
+    out = np.full(n, np.inf)
+    if n == 0:
+        return out
+    seg, rows, cols = _touched(p0, p1)
+    h, w = field.shape
+    inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
+    values = np.full(seg.size, float(outside))
+    values[inside] = field[rows[inside], cols[inside]]
+    np.minimum.at(out, seg, values)
+    return out

@@ -1,0 +1,1 @@
+"""The companion daemon: configuration, mission planning, the run loop and its commands."""

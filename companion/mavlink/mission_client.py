@@ -1,0 +1,240 @@
+"""The companion's mission-protocol client: upload, download and verify a mission over MISSION_INT.
+
+Upload (MAVLink mission protocol): MISSION_COUNT → the vehicle asks for each item with MISSION_REQUEST_INT
+(or the legacy MISSION_REQUEST) → MISSION_ITEM_INT → the vehicle's MISSION_ACK. Every step waits
+``timeout_s`` (the spec's 1.5 s by default); on a timeout the client sends its last message again (the count
+before any request, else the last item), up to ``retries`` times in a row: the count of retries starts again
+after each step that makes progress, so a lossy link costs time, not the upload. A requested item is
+always the one sent, in whatever order the vehicle asks. A NACK ends the upload with a MissionError naming
+the MAV_MISSION_RESULT; a failed or abandoned upload sends MISSION_ACK(OPERATION_CANCELLED), so a vehicle
+that keeps its mission until an upload completes (ArduPilot, ``vehicle_sim``) keeps its previous one.
+
+Download: MISSION_REQUEST_LIST → MISSION_COUNT → MISSION_REQUEST_INT for each item in order → MISSION_ACK.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import queue
+import time
+from dataclasses import dataclass
+
+from companion.errors import SkelNavError
+from companion.mavlink.link import MavLink, mavlink
+from companion.mavlink.mission_items import MissionItem
+
+__all__ = ["MissionClient", "MissionError", "MISSION_RESULT_NAMES", "MissionProtocolTiming"]
+
+MISSION_RESULT_NAMES = {
+    k: v.name for k, v in mavlink.enums["MAV_MISSION_RESULT"].items() if "ENUM_END" not in v.name
+}
+_MISSION_TYPE = mavlink.MAV_MISSION_TYPE_MISSION
+
+
+class MissionError(SkelNavError):
+    """An upload or download that failed; ``result`` is the vehicle's MAV_MISSION_RESULT, or None when it
+    stopped answering."""
+
+    def __init__(self, message: str, result: int | None = None) -> None:
+        super().__init__(message)
+        self.result = result
+
+
+@dataclass(frozen=True)
+class MissionProtocolTiming:
+    """How long each protocol step waits for the vehicle, and how often it is tried again."""
+
+    timeout_s: float = 1.5
+    retries: int = 5
+
+    def __post_init__(self) -> None:
+        if not 0.01 <= self.timeout_s <= 60.0:
+            raise ValueError(f"mission timeout must be in [0.01, 60] s, got {self.timeout_s!r}")
+        if not 0 <= self.retries <= 100:
+            raise ValueError(f"mission retries must be in 0..100, got {self.retries!r}")
+
+
+def _encode_item(mav, item: MissionItem, target: tuple[int, int]):  # -> MAVLink_mission_item_int_message
+    return mav.mission_item_int_encode(
+        target[0],
+        target[1],
+        item.seq,
+        item.frame,
+        item.command,
+        item.current,
+        item.autocontinue,
+        item.param1,
+        item.param2,
+        item.param3,
+        item.param4,
+        item.x_int,
+        item.y_int,
+        item.alt_m,
+        _MISSION_TYPE,
+    )
+
+
+def _decode_item(msg) -> MissionItem:
+    return MissionItem(
+        seq=int(msg.seq),
+        frame=int(msg.frame),
+        command=int(msg.command),
+        param1=float(msg.param1),
+        param2=float(msg.param2),
+        param3=float(msg.param3),
+        param4=float(msg.param4),
+        lat_deg=int(msg.x) / 1e7,
+        lon_deg=int(msg.y) / 1e7,
+        alt_m=float(msg.z),
+        current=int(msg.current),
+        autocontinue=int(msg.autocontinue),
+    )
+
+
+class MissionClient:
+    """Mission transfers with the vehicle behind ``link``."""
+
+    def __init__(self, link: MavLink, timing: MissionProtocolTiming | None = None) -> None:
+        self.link = link
+        self.timing = MissionProtocolTiming() if timing is None else timing
+        self.last_upload_retries = 0
+
+    @property
+    def _target(self) -> tuple[int, int]:
+        return (self.link.target_system or 1, self.link.target_component)
+
+    def upload(self, items: list[MissionItem]) -> None:
+        """Upload ``items`` (seq 0..n-1, in order); MissionError on a NACK or when the vehicle stops
+        answering."""
+        for i, it in enumerate(items):
+            if it.seq != i:
+                raise ValueError(f"mission item {i} has seq {it.seq}: items must be numbered 0..n-1")
+        ts, tc = self._target
+        n = len(items)
+        t = self.timing
+        self.last_upload_retries = 0
+        done = False
+        resent_final = ambiguous = False
+        with self.link.subscription(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"]) as q:
+            try:
+                last = lambda mav: mav.mission_count_encode(ts, tc, n, _MISSION_TYPE)  # noqa: E731
+                self.link.send(last)
+                tries = 0
+                highest = -1
+                while True:
+                    try:
+                        m = q.get(timeout=t.timeout_s)
+                    except queue.Empty:
+                        tries += 1
+                        self.last_upload_retries += 1
+                        if tries > t.retries:
+                            where = "the count" if highest < 0 else f"item {highest}"
+                            raise MissionError(
+                                f"mission upload: no answer from the vehicle after {where} "
+                                f"({t.retries} retries of {t.timeout_s:g} s)"
+                            ) from None
+                        resent_final = highest == n - 1
+                        self.link.send(last)
+                        continue
+                    if getattr(m, "mission_type", _MISSION_TYPE) != _MISSION_TYPE:
+                        continue
+                    if m.get_type() == "MISSION_ACK":
+                        if m.type == mavlink.MAV_MISSION_ACCEPTED:
+                            if highest < n - 1:  # an ACCEPTED before every item was asked for: a stale ACK
+                                continue
+                            done = True
+                            return
+                        name = MISSION_RESULT_NAMES.get(m.type, str(m.type))
+                        done = True  # the vehicle ended the transaction itself
+                        if resent_final:
+                            # Our last item went out again because its ACK was lost: this NACK may answer
+                            # the repeat of an upload that had completed. The vehicle's mission tells.
+                            ambiguous = True
+                            break
+                        raise MissionError(f"mission upload refused by the vehicle: {name}", int(m.type))
+                    seq = int(m.seq)
+                    if not 0 <= seq < n:
+                        continue
+                    if seq > highest:
+                        highest = seq
+                        tries = 0
+                    item = items[seq]
+                    last = lambda mav, item=item: _encode_item(mav, item, (ts, tc))  # noqa: E731
+                    self.link.send(last)
+            finally:
+                if not done:
+                    with contextlib.suppress(Exception):
+                        self.link.send(
+                            lambda mav: mav.mission_ack_encode(
+                                ts, tc, mavlink.MAV_MISSION_OPERATION_CANCELLED, _MISSION_TYPE
+                            )
+                        )
+        if ambiguous:
+            try:
+                self.verify(items)
+            except MissionError as exc:
+                raise MissionError(f"mission upload failed: the final ACK was lost and {exc}") from None
+
+    def download(self) -> list[MissionItem]:
+        """The vehicle's mission, item 0 first; MissionError when it stops answering."""
+        ts, tc = self._target
+        t = self.timing
+        with self.link.subscription(["MISSION_COUNT"]) as q:
+            count = None
+            for _ in range(t.retries + 1):
+                self.link.send(lambda mav: mav.mission_request_list_encode(ts, tc, _MISSION_TYPE))
+                deadline = time.monotonic() + t.timeout_s
+                while (left := deadline - time.monotonic()) > 0:
+                    try:
+                        m = q.get(timeout=left)
+                    except queue.Empty:
+                        break
+                    if getattr(m, "mission_type", _MISSION_TYPE) == _MISSION_TYPE:
+                        count = int(m.count)
+                        break
+                if count is not None:
+                    break
+            if count is None:
+                raise MissionError("mission download: the vehicle sent no MISSION_COUNT")
+        items: list[MissionItem] = []
+        with self.link.subscription(["MISSION_ITEM_INT", "MISSION_ACK"]) as q:
+            for seq in range(count):
+                item = None
+                for _ in range(t.retries + 1):
+                    self.link.send(
+                        lambda mav, seq=seq: mav.mission_request_int_encode(ts, tc, seq, _MISSION_TYPE)
+                    )
+                    deadline = time.monotonic() + t.timeout_s
+                    while (left := deadline - time.monotonic()) > 0:
+                        try:
+                            m = q.get(timeout=left)
+                        except queue.Empty:
+                            break
+                        if m.get_type() == "MISSION_ACK":
+                            if m.type != mavlink.MAV_MISSION_ACCEPTED:
+                                name = MISSION_RESULT_NAMES.get(m.type, str(m.type))
+                                raise MissionError(f"mission download refused: {name}", int(m.type))
+                            continue
+                        if int(m.seq) == seq and getattr(m, "mission_type", _MISSION_TYPE) == _MISSION_TYPE:
+                            item = _decode_item(m)
+                            break
+                    if item is not None:
+                        break
+                if item is None:
+                    raise MissionError(f"mission download: no item {seq} of {count}")
+                items.append(item)
+        self.link.send(
+            lambda mav: mav.mission_ack_encode(ts, tc, mavlink.MAV_MISSION_ACCEPTED, _MISSION_TYPE)
+        )
+        return items
+
+    def verify(self, items: list[MissionItem]) -> list[MissionItem]:
+        """Download the mission and check it holds exactly ``items``; MissionError naming the first
+        difference. Returns the downloaded items."""
+        got = self.download()
+        if len(got) != len(items):
+            raise MissionError(f"mission check: the vehicle holds {len(got)} items, {len(items)} were sent")
+        for a, b in zip(items, got, strict=True):
+            if not a.same_as(b):
+                raise MissionError(f"mission check: item {a.seq} differs: sent {a}, the vehicle holds {b}")
+        return got
