@@ -23,7 +23,6 @@ path is given as (x = column, y = row) image points, as on the command line.
 from __future__ import annotations
 
 import math
-from typing import Literal
 
 import numpy as np
 from scipy.ndimage import distance_transform_edt
@@ -41,7 +40,7 @@ __all__ = [
     "BARN_DISPERSION_RADIUS_CELLS",
 ]
 
-Definition = Literal["paper", "barn"]
+#: The accepted values of ``navigation_metrics``'s ``definition``.
 DEFINITIONS: tuple[str, ...] = ("paper", "barn")
 
 #: Keys of the returned dict, in the order the definitions list them.
@@ -272,7 +271,7 @@ def _barn(
 def navigation_metrics(
     grid: OccupancyGrid | np.ndarray,
     path_xy: np.ndarray,
-    definition: Definition = "paper",
+    definition: str = "paper",
     *,
     dispersion_range_cells: float | None = None,
 ) -> dict[str, float]:

@@ -46,7 +46,7 @@ def test_json_matches_the_api(files, capsys, definition: str) -> None:
     )
     assert doc["schema"] == "skelnav.ground.metrics" and doc["version"] == 1
     assert doc["definition"] == definition and doc["n_vertices"] == 3
-    assert doc["metrics"] == navigation_metrics(OCC, PATH_XY, definition)  # type: ignore[arg-type]
+    assert doc["metrics"] == navigation_metrics(OCC, PATH_XY, definition)
 
 
 def test_csv_with_and_without_header_and_float_cells(files, tmp_path: Path, capsys) -> None:
