@@ -26,6 +26,7 @@ import sys
 import threading
 import time
 from collections import Counter
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -41,7 +42,16 @@ from ground_tools.zenoh_session import (
     options_from_args,
 )
 
-__all__ = ["RecordOptions", "RecordSummary", "RecordError", "run", "add_commands", "main", "LATE_JOIN_KEYS"]
+__all__ = [
+    "RecordOptions",
+    "RecordSummary",
+    "RecordError",
+    "run",
+    "write_recording",
+    "add_commands",
+    "main",
+    "LATE_JOIN_KEYS",
+]
 
 #: What a late-joining recorder asks for at start.
 LATE_JOIN_KEYS = ("skelnav/*/map", "skelnav/*/plan")
@@ -167,6 +177,21 @@ class _Writer:
     def finish(self) -> None:
         t_ns = self.last_ns or time.time_ns()
         self._emit(self._converter.finish(t_ns), t_ns)
+
+
+def write_recording(
+    out: str | Path, samples: Iterable[tuple[int, str, bytes]], *, overwrite: bool = False
+) -> None:
+    """Write ``(receive time ns, key, payload bytes)`` samples to an MCAP file as ``record`` would (the same
+    channels and Foxglove messages), without Zenoh: for converting logs and for tests."""
+    import foxglove
+
+    ctx = foxglove.Context()
+    with foxglove.open_mcap(str(out), allow_overwrite=overwrite, context=ctx):
+        writer = _Writer(ctx)
+        for t_ns, key, data in samples:
+            writer.write(t_ns, key, data)
+        writer.finish()
 
 
 def _writer_loop(q: queue.Queue, writer: _Writer, failures: list[BaseException]) -> None:
