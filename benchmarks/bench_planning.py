@@ -18,21 +18,12 @@ from timing import median_ms  # benchmarks/timing.py, beside this script
 
 from companion.maps.dungeon import DungeonParams, generate_dungeons
 from companion.maps.grid import OccupancyGrid
-from companion.maps.regions import PATH_CONNECTIVITY, free_regions
+from companion.maps.regions import sample_queries
 from companion.roadmap.build import build_roadmap
 from companion.roadmap.grid_astar import grid_astar, pyastar2d_path
 from companion.roadmap.maprm import build_maprm
+from companion.roadmap.polygons import obstacle_polygons
 from companion.skeleton import ZhangSuenSkeletonizer, get_skeletonizer
-
-Query = tuple[tuple[int, int], tuple[int, int]]
-
-
-def _queries(grid: OccupancyGrid, n: int, rng: np.random.Generator) -> list[Query]:
-    labels, _ = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
-    biggest = np.argmax(np.bincount(labels.ravel())[1:]) + 1
-    cells = np.argwhere(labels == biggest)
-    pick = cells[rng.integers(0, len(cells), size=(n, 2))]
-    return [((int(a[0]), int(a[1])), (int(b[0]), int(b[1]))) for a, b in pick]
 
 
 def bench_size(size: int, n_maps: int, n_queries: int, repeats: int, seed: int) -> dict[str, float]:
@@ -52,18 +43,13 @@ def bench_size(size: int, n_maps: int, n_queries: int, repeats: int, seed: int) 
         add("skimage zhang (peer)", median_ms(lambda free=free: skeletonize(free, method="zhang"), repeats))
         add("skelunet skeleton", median_ms(partial(skelunet.skeletonize, grid.free), repeats))
         builds = [build_roadmap(grid, zs) for _ in range(repeats)]
-        for stage in ("skeleton", "polygons", "graph", "repair"):
+        for stage in ("skeleton", "graph", "repair"):
             add(f"zs {stage}", float(np.median([b.timings_ms[stage] for b in builds])))
+        # The obstacle polygons are no build stage any more (Roadmap.obstacles traces them on first use).
+        add("zs polygons (on first use)", median_ms(partial(obstacle_polygons, grid.occupied), repeats))
         add(
-            "zs build (skeleton+polygons+graph)",
-            float(
-                np.median(
-                    [
-                        b.timings_ms["skeleton"] + b.timings_ms["polygons"] + b.timings_ms["graph"]
-                        for b in builds
-                    ]
-                )
-            ),
+            "zs build (skeleton+graph)",
+            float(np.median([b.timings_ms["skeleton"] + b.timings_ms["graph"] for b in builds])),
         )
         add("zs build with repair", float(np.median([sum(b.timings_ms.values()) for b in builds])))
         rm = builds[0]
@@ -71,7 +57,7 @@ def bench_size(size: int, n_maps: int, n_queries: int, repeats: int, seed: int) 
         add("skelunet build with repair", float(np.median([sum(b.timings_ms.values()) for b in sk_builds])))
         mp = build_maprm(grid, rng=np.random.default_rng(seed), n_samples=max(200, size * size // 40))
         add("maprm build with repair", float(sum(mp.timings_ms.values())))
-        for s, g in _queries(grid, n_queries, rng):
+        for s, g in sample_queries(grid.free, n_queries, rng):
             add("zs roadmap query", median_ms(partial(rm.query, s, g), repeats))
             add("maprm roadmap query", median_ms(partial(mp.query, s, g), repeats))
             add("pyastar2d grid A* (peer)", median_ms(partial(pyastar2d_path, grid.free, s, g), repeats))

@@ -26,6 +26,7 @@ from companion.errors import InputError, MapFormatError, NoPathError
 from companion.learning.metrics import pixel_scores, topology_agrees
 from companion.maps.grid import PAPER_RESOLUTION_M, OccupancyGrid
 from companion.maps.io import MAP_SUFFIXES, load_map
+from companion.maps.regions import sample_queries
 from companion.maps.resample import resample
 from companion.roadmap.build import build_roadmap
 from companion.roadmap.grid_astar import grid_astar
@@ -122,28 +123,24 @@ def _query_success(
     t0 = time.perf_counter()
     for i in range(n_maps):
         free = frees[i]
-        cells = np.argwhere(free)
-        if len(cells) < 2:
+        if np.count_nonzero(free) < 2:
             continue
         grid = OccupancyGrid(free=free)
         maps = {
             "skelunet_repair": build_roadmap(
-                grid, _FixedSkeleton("skelunet", joined[i]), k=opts.k, repair=True, polygons=False
+                grid, _FixedSkeleton("skelunet", joined[i]), k=opts.k, repair=True
             ),
             "skelunet_no_repair": build_roadmap(
-                grid, _FixedSkeleton("skelunet", joined[i]), k=opts.k, repair=False, polygons=False
+                grid, _FixedSkeleton("skelunet", joined[i]), k=opts.k, repair=False
             ),
             "skelunet_raw_no_repair": build_roadmap(
-                grid, _FixedSkeleton("skelunet", raw[i]), k=opts.k, repair=False, polygons=False
+                grid, _FixedSkeleton("skelunet", raw[i]), k=opts.k, repair=False
             ),
             "zhang_suen_repair": build_roadmap(
-                grid, _FixedSkeleton("zhang-suen", zhang_suen(free)), k=opts.k, repair=True, polygons=False
+                grid, _FixedSkeleton("zhang-suen", zhang_suen(free)), k=opts.k, repair=True
             ),
         }
-        for _ in range(opts.pairs_per_map):
-            a, b = rng.choice(len(cells), size=2, replace=False)
-            s = (int(cells[a][0]), int(cells[a][1]))
-            g = (int(cells[b][0]), int(cells[b][1]))
+        for s, g in sample_queries(free, opts.pairs_per_map, rng):
             counts["pairs"] += 1
             a_len = None
             try:

@@ -25,7 +25,7 @@ from scipy import ndimage
 
 from companion.errors import InputError
 
-__all__ = ["free_regions", "PATH_CONNECTIVITY", "SKELETON_CONNECTIVITY"]
+__all__ = ["free_regions", "sample_queries", "PATH_CONNECTIVITY", "SKELETON_CONNECTIVITY"]
 
 PATH_CONNECTIVITY: Literal[4] = 4  # what a path may cross: edge neighbours only
 SKELETON_CONNECTIVITY: Literal[8] = 8  # how a skeleton (and its target) counts pieces and regions
@@ -55,3 +55,38 @@ def free_regions(free: np.ndarray, *, connectivity: Literal[4, 8]) -> tuple[np.n
         raise InputError(f"connectivity must be 4 or 8, got {connectivity!r}")
     labels, count = ndimage.label(np.asarray(free, dtype=bool), structure=structure)
     return labels.astype(np.int32, copy=False), int(count)
+
+
+def sample_queries(
+    free: np.ndarray, n: int, rng: np.random.Generator, *, connectivity: Literal[4, 8] = PATH_CONNECTIVITY
+) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+    """``n`` random (start, goal) cell pairs (row, col) that share a free region: the one query sampler
+    of the benchmarks, the skeleton evaluation and the tests.
+
+    The start is uniform over the free cells (so a region is picked in proportion to its area), the goal
+    uniform over the other cells of the start's region (the start itself only in a one-cell region).
+    Regions are ``connectivity``-connected, by default as a path may cross (4). Empty list if nothing is free.
+    """
+    if n < 0:
+        raise InputError(f"the query count must be >= 0, got {n}")
+    labels, _ = free_regions(free, connectivity=connectivity)
+    flat = labels.ravel()
+    order = np.argsort(flat, kind="stable")
+    order = order[flat[order] > 0]  # the free cells, grouped by region
+    if n == 0 or order.size == 0:
+        return []
+    lab = flat[order]
+    sizes = np.bincount(lab)
+    offset = np.concatenate([[0], np.cumsum(sizes)[:-1]]) - sizes[0]  # first index of each region in order
+    start = rng.integers(0, order.size, size=n)
+    region = lab[start]
+    size = sizes[region]
+    pos = start - offset[region]
+    step = 1 + np.floor(rng.random(n) * np.maximum(size - 1, 1)).astype(np.int64)
+    goal = np.where(size > 1, offset[region] + (pos + step) % size, start)
+    w = labels.shape[1]
+    s_cells, g_cells = order[start], order[goal]
+    return [
+        ((int(a // w), int(a % w)), (int(b // w), int(b % w)))
+        for a, b in zip(s_cells.tolist(), g_cells.tolist(), strict=True)
+    ]

@@ -1,4 +1,4 @@
-"""Algorithm 1 end to end: skeleton → vertices, obstacle polygons, k-NN graph, repair → Roadmap."""
+"""Algorithm 1 end to end: skeleton → vertices, k-NN graph, repair → Roadmap (polygons: on first use)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,6 @@ from companion.maps.grid import OccupancyGrid
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.maps.resample import resample
 from companion.roadmap.graph import DEFAULT_K, Roadmap, knn_edges
-from companion.roadmap.polygons import obstacle_polygons
 from companion.roadmap.repair import repair_roadmap
 from companion.skeleton.base import Skeletonizer
 
@@ -24,7 +23,6 @@ def build_roadmap(
     *,
     k: int = DEFAULT_K,
     repair: bool = True,
-    polygons: bool = True,
 ) -> Roadmap:
     """Build the one-shot-sampling roadmap of ``grid`` with ``skeletonizer``.
 
@@ -37,14 +35,12 @@ def build_roadmap(
         Neighbours per vertex (the paper's k = 6).
     repair : bool
         Join components that share a free region (:mod:`companion.roadmap.repair`).
-    polygons : bool
-        Also run SEEK_CORNERS + CONNECT_POLYGON and keep the obstacle polygons on the roadmap
-        (``roadmap.obstacles``); the edge check itself works on the grid and is exact either way.
 
     Returns
     -------
     Roadmap
-        ``timings_ms`` holds the stages: skeleton, polygons, graph, repair.
+        ``timings_ms`` holds the stages: skeleton, graph, repair. The obstacle polygons
+        (``roadmap.obstacles``) are traced on first use only: the edge check works on the grid.
     """
     timings: dict[str, float] = {}
     t = time.perf_counter()
@@ -56,7 +52,6 @@ def build_roadmap(
         method=skeletonizer.name,
         k=k,
         repair=repair,
-        polygons=polygons,
         skeleton=skeleton,
         timings_ms=timings,
     )
@@ -94,18 +89,12 @@ def roadmap_from_vertices(
     method: str,
     k: int = DEFAULT_K,
     repair: bool = True,
-    polygons: bool = True,
     skeleton: np.ndarray | None = None,
     timings_ms: dict[str, float] | None = None,
 ) -> Roadmap:
     """The roadmap over given free vertices (int (V, 2) cells): k-NN graph, checked edges, repair."""
     timings = dict(timings_ms or {})
     vertices_rc = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
-    obstacles = None
-    if polygons:
-        t = time.perf_counter()
-        obstacles = obstacle_polygons(grid.occupied)
-        timings["polygons"] = _lap(t)
     t = time.perf_counter()
     edges, _ = knn_edges(vertices_rc, grid.occupied, k)
     timings["graph"] = _lap(t)
@@ -124,7 +113,6 @@ def roadmap_from_vertices(
         timings_ms=timings,
         repair_report=report,
         region_labels=regions,
-        obstacles=obstacles,
     )
 
 

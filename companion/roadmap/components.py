@@ -1,16 +1,32 @@
-"""Connected components of a roadmap graph: one union-find and one component-id function for the package."""
+"""Connected components of a roadmap graph: the one component-id function for the package.
+
+Component labels come from scipy's ``connected_components`` on a CSR adjacency (faster than a Python
+union-find even on a 64² map's few hundred edges). Where a set must grow edge by edge (Kruskal), the one
+union-find is scipy's :class:`scipy.cluster.hierarchy.DisjointSet`.
+"""
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
+from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 __all__ = ["UnionFind", "component_ids"]
 
 
+def component_ids(n: int, edges: np.ndarray) -> np.ndarray:
+    """A component id per vertex, int (n,): equal ids = connected. ``edges`` int (E, 2) of vertex ids."""
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    adjacency = csr_matrix((np.ones(len(e), dtype=np.int8), (e[:, 0], e[:, 1])), shape=(n, n))
+    return connected_components(adjacency, directed=False)[1].astype(np.int64, copy=False)
+
+
 class UnionFind:
-    """Disjoint sets over vertex ids 0..n-1 with path halving; ``parent`` grows as vertices are added."""
+    """Disjoint sets over ids 0..n-1 with path halving; ``parent`` grows as ids are added.
+
+    Kept only for ``companion.roadmap.repair``, which sets and extends ``parent`` directly; its owner
+    moves it to :class:`scipy.cluster.hierarchy.DisjointSet`, and this class goes then.
+    """
 
     def __init__(self, n: int) -> None:
         self.parent = list(range(n))
@@ -28,20 +44,3 @@ class UnionFind:
             return False
         self.parent[rb] = ra
         return True
-
-
-def component_ids(n: int, edges: np.ndarray) -> np.ndarray:
-    """A component id per vertex (equal ids = connected). Small graphs (a 64² map's few hundred edges) go
-    through a plain union-find, five times faster than scipy's set-up; large ones through scipy."""
-    if len(edges) > 4096:
-        m = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
-        return connected_components(m, directed=False)[1]
-    uf = UnionFind(n)
-    for a, b in edges.tolist():
-        uf.union(a, b)
-    roots = np.asarray(uf.parent, dtype=np.int64)
-    while True:  # pointer jumping until every vertex points at its root
-        jumped = roots[roots]
-        if np.array_equal(jumped, roots):
-            return roots
-        roots = jumped

@@ -15,10 +15,12 @@ import heapq
 import math
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
+from shapely.geometry import Polygon
 
 from companion.errors import InputError, MapFormatError, NoPathError
 from companion.maps.grid import OccupancyGrid
@@ -26,6 +28,7 @@ from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.roadmap.collision import segment_collides, segments_collide
 from companion.roadmap.components import component_ids
 from companion.roadmap.gridpaths import nearest_path
+from companion.roadmap.polygons import obstacle_polygons
 
 __all__ = ["Roadmap", "RoadmapPath", "knn_edges", "check_query", "DEFAULT_K"]
 
@@ -114,7 +117,6 @@ class Roadmap:
         timings_ms: dict[str, float] | None = None,
         repair_report: dict[str, int] | None = None,
         region_labels: tuple[np.ndarray, int] | None = None,
-        obstacles: list | None = None,
     ) -> None:
         self.grid = grid
         self.vertices_rc = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
@@ -123,7 +125,6 @@ class Roadmap:
         self.skeleton = skeleton
         self.timings_ms = dict(timings_ms or {})
         self.repair_report = dict(repair_report or {})
-        self.obstacles = obstacles  # shapely polygons (image frame) when built with polygons=True
         self._occupied = grid.occupied
         self._labels, self.region_count = (
             free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
@@ -152,6 +153,12 @@ class Roadmap:
         d = self.vertices_rc[src] - self.vertices_rc[dst]
         indptr = np.searchsorted(src, np.arange(n + 1))
         return indptr.tolist(), dst.tolist(), np.hypot(d[:, 0], d[:, 1]).tolist()
+
+    @cached_property
+    def obstacles(self) -> list[Polygon]:
+        """The obstacles as exact polygons (SEEK_CORNERS + CONNECT_POLYGON, image frame, cells), traced on
+        first use: the edge check works on the grid itself, so a build does not need them."""
+        return obstacle_polygons(self._occupied)
 
     @property
     def vertex_count(self) -> int:

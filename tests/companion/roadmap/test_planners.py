@@ -4,7 +4,7 @@ import pytest
 from companion.errors import InputError, NoPathError
 from companion.maps.dungeon import generate_dungeons
 from companion.maps.grid import OccupancyGrid
-from companion.maps.regions import PATH_CONNECTIVITY, free_regions
+from companion.maps.regions import PATH_CONNECTIVITY, free_regions, sample_queries
 from companion.roadmap.graph import Roadmap
 from companion.roadmap.planners import METHODS, Planner, PlannerOptions, PlanResult, make_planner
 from tests.companion.roadmap.supercover import supercover, walk_collides
@@ -24,11 +24,8 @@ def test_every_planner_follows_the_protocol(method, tmp_path):
     assert all(isinstance(k, str) and v >= 0.0 for k, v in timings.items())
     has_roadmap = method != "astar"
     assert isinstance(planner.roadmap, Roadmap) == has_roadmap
-    labels, _ = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
-    cells = np.argwhere(labels == np.argmax(np.bincount(labels.ravel())[1:]) + 1)
-    rng = np.random.default_rng(2)
-    for _ in range(5):  # one prepared planner answers many queries (the daemon replans on it)
-        s, g = (tuple(int(v) for v in cells[i]) for i in rng.integers(0, len(cells), 2))
+    # One prepared planner answers many queries (the daemon replans on it).
+    for s, g in sample_queries(grid.free, 5, np.random.default_rng(2)):
         res = planner.plan(s, g)
         assert isinstance(res, PlanResult) and res.method == method
         assert tuple(res.path_rc[0]) == s and tuple(res.path_rc[-1]) == g
@@ -99,10 +96,7 @@ def test_smoothing_shortens_and_keeps_clearance(clearance_px):
         dist = edt(grid.free)
         planner = make_planner("zhang-suen", PlannerOptions(smooth_clearance_px=clearance_px))
         planner.prepare(grid)
-        labels, _ = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
-        cells = np.argwhere(labels == np.argmax(np.bincount(labels.ravel())[1:]) + 1)
-        for _ in range(5):
-            s, g = (tuple(int(v) for v in cells[i]) for i in rng.integers(0, len(cells), 2))
+        for s, g in sample_queries(grid.free, 5, rng):
             res = planner.plan(s, g)
             sm = res.smoothed_rc
             assert tuple(sm[0]) == s and tuple(sm[-1]) == g

@@ -4,7 +4,7 @@ import pytest
 from companion.errors import InputError, NoPathError
 from companion.maps.dungeon import DungeonParams, generate_dungeons
 from companion.maps.grid import OccupancyGrid
-from companion.maps.regions import PATH_CONNECTIVITY, free_regions
+from companion.maps.regions import PATH_CONNECTIVITY, free_regions, sample_queries
 from companion.roadmap.build import build_roadmap
 from companion.roadmap.graph import Roadmap
 from companion.skeleton import ZhangSuenSkeletonizer
@@ -51,8 +51,9 @@ def test_every_edge_is_collision_free_and_vertices_are_skeleton_cells():
         for i, j in rm.edges:
             (r0, c0), (r1, c1) = rm.vertices_rc[i], rm.vertices_rc[j]
             assert not walk_collides(grid.occupied, (c0, r0), (c1, r1))
-        assert set(rm.timings_ms) == {"skeleton", "polygons", "graph"}
-        assert rm.obstacles is not None
+        assert set(rm.timings_ms) == {"skeleton", "graph"}  # polygons are traced on first use only
+        assert "obstacles" not in vars(rm)
+        assert len(rm.obstacles) > 0 and rm.obstacles is rm.obstacles
 
 
 def test_k_limits_degree():
@@ -96,12 +97,8 @@ def test_repair_makes_every_same_region_query_succeed():
         # One component per free region after repair.
         comp = rm.component_labels()
         assert len(np.unique(comp)) == rm.region_count
-        labels, _ = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
-        cells = np.argwhere(grid.free)
-        for _ in range(20):
-            s, g = (tuple(int(v) for v in cells[j]) for j in rng.integers(0, len(cells), 2))
-            if labels[s] == labels[g]:
-                _assert_path_valid(grid, rm.query(s, g).path_rc, s, g)
+        for s, g in sample_queries(grid.free, 20, rng):
+            _assert_path_valid(grid, rm.query(s, g).path_rc, s, g)
         for a, b in rm.edges:
             (r0, c0), (r1, c1) = rm.vertices_rc[a], rm.vertices_rc[b]
             assert not walk_collides(grid.occupied, (c0, r0), (c1, r1))
@@ -170,16 +167,8 @@ def test_save_load_round_trip(tmp_path):
 def test_large_map_builds_and_queries():
     grid = _grids(1, seed=3, size=256)[0]
     rm = build_roadmap(grid, ZhangSuenSkeletonizer())
-    labels, _ = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
-    cells = np.argwhere(grid.free)
-    rng = np.random.default_rng(2)
-    done = 0
-    for _ in range(30):
-        s, g = (tuple(int(v) for v in cells[j]) for j in rng.integers(0, len(cells), 2))
-        if labels[s] == labels[g]:
-            _assert_path_valid(grid, rm.query(s, g).path_rc, s, g)
-            done += 1
-    assert done > 0
+    for s, g in sample_queries(grid.free, 30, np.random.default_rng(2)):
+        _assert_path_valid(grid, rm.query(s, g).path_rc, s, g)
 
 
 def test_skeletonizer_with_its_own_scale_sees_a_resampled_map():
