@@ -69,15 +69,15 @@ def _convert(tp: Any, value: Any, *, where: str, key: str, base_dir: Path) -> An
     if dataclasses.is_dataclass(tp):
         return from_table(tp, value, where=where, base_dir=base_dir, prefix=f"{key}.")  # type: ignore[arg-type]
     if origin is tuple:
-        args = typing.get_args(tp)
+        targs = typing.get_args(tp)
         if not isinstance(value, list):
             raise InputError(f"{where}: {key} must be a list, got {value!r}")
-        if len(args) == 2 and args[1] is Ellipsis:
-            elem = [args[0]] * len(value)
+        if len(targs) == 2 and targs[1] is Ellipsis:
+            elem = [targs[0]] * len(value)
         else:
-            if len(value) != len(args):
-                raise InputError(f"{where}: {key} must have {len(args)} entries, got {value!r}")
-            elem = list(args)
+            if len(value) != len(targs):
+                raise InputError(f"{where}: {key} must have {len(targs)} entries, got {value!r}")
+            elem = list(targs)
         return tuple(
             _convert(t, v, where=where, key=f"{key}[{i}]", base_dir=base_dir)
             for i, (t, v) in enumerate(zip(elem, value, strict=True))

@@ -129,7 +129,7 @@ class TelemetryBridge:
         sys_status = self.link.latest("SYS_STATUS")
         current = self.link.latest("MISSION_CURRENT")
         health = self.link.health()
-        mission = {"seq": None, "total": None, "state": "unknown"}
+        mission: dict[str, Any] = {"seq": None, "total": None, "state": "unknown"}
         if current is not None:
             mission = {
                 "seq": int(current.seq),

@@ -184,7 +184,8 @@ class Daemon:
         )  # fmt: skip
         hb = self._link.wait_heartbeat(m.connect_timeout_s)
         self._vehicle = Vehicle(self._link)
-        self._vehicle.state.armed = bool(self._link.latest("HEARTBEAT").base_mode & 128)
+        first_hb = self._link.latest("HEARTBEAT")
+        self._vehicle.state.armed = first_hb is not None and bool(first_hb.base_mode & 128)
         home = self._vehicle.home(m.home_timeout_s)
         self.home = home.as_tuple()
         self._place_map(home.as_tuple())
@@ -229,8 +230,9 @@ class Daemon:
         cell = point_cell(self.grid, (float(xy[0]), float(xy[1])), "the vehicle at")
         if not self.grid.free[cell]:
             free = np.argwhere(self.grid.free)
-            cell = tuple(int(v) for v in free[np.argmin(np.hypot(*(free - np.array(cell)).T))])
-        return (int(cell[0]), int(cell[1])), (float(xy[0]), float(xy[1]))
+            r, c = free[np.argmin(np.hypot(*(free - np.array(cell)).T))]
+            cell = (int(r), int(c))
+        return cell, (float(xy[0]), float(xy[1]))
 
     def _check_goal_cell(self, cell: tuple[int, int]) -> None:
         assert self.grid is not None

@@ -269,7 +269,7 @@ class MavLink:
     @contextlib.contextmanager
     def subscription(self, types: Iterable[str]) -> Iterator[queue.Queue[Any]]:
         """A queue that receives the vehicle's messages of ``types`` while the block runs."""
-        entry = (frozenset(types), queue.Queue())
+        entry: tuple[frozenset[str], queue.Queue[Any]] = (frozenset(types), queue.Queue())
         with self._subs_lock:
             self._subs.append(entry)
         try:

@@ -15,9 +15,12 @@ Download: MISSION_REQUEST_LIST → MISSION_COUNT → MISSION_REQUEST_INT for eac
 from __future__ import annotations
 
 import contextlib
+import functools
 import queue
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from companion.errors import SkelNavError
 from companion.mavlink.link import MavLink, mavlink
@@ -54,7 +57,7 @@ class MissionProtocolTiming:
             raise ValueError(f"mission retries must be in 0..100, got {self.retries!r}")
 
 
-def _encode_item(mav, item: MissionItem, target: tuple[int, int]):  # -> MAVLink_mission_item_int_message
+def _encode_item(mav, *, item: MissionItem, target: tuple[int, int]):  # -> MAVLink_mission_item_int_message
     return mav.mission_item_int_encode(
         target[0],
         target[1],
@@ -72,6 +75,10 @@ def _encode_item(mav, item: MissionItem, target: tuple[int, int]):  # -> MAVLink
         item.alt_m,
         _MISSION_TYPE,
     )
+
+
+def _encode_request(mav, *, target: tuple[int, int], seq: int):  # -> MAVLink_mission_request_int_message
+    return mav.mission_request_int_encode(target[0], target[1], seq, _MISSION_TYPE)
 
 
 def _decode_item(msg) -> MissionItem:
@@ -117,7 +124,7 @@ class MissionClient:
         resent_final = ambiguous = False
         with self.link.subscription(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"]) as q:
             try:
-                last = lambda mav: mav.mission_count_encode(ts, tc, n, _MISSION_TYPE)  # noqa: E731
+                last: Callable[[Any], Any] = lambda mav: mav.mission_count_encode(ts, tc, n, _MISSION_TYPE)  # noqa: E731
                 self.link.send(last)
                 tries = 0
                 highest = -1
@@ -159,7 +166,7 @@ class MissionClient:
                         highest = seq
                         tries = 0
                     item = items[seq]
-                    last = lambda mav, item=item: _encode_item(mav, item, (ts, tc))  # noqa: E731
+                    last = functools.partial(_encode_item, item=item, target=(ts, tc))
                     self.link.send(last)
             finally:
                 if not done:
@@ -201,9 +208,7 @@ class MissionClient:
             for seq in range(count):
                 item = None
                 for _ in range(t.retries + 1):
-                    self.link.send(
-                        lambda mav, seq=seq: mav.mission_request_int_encode(ts, tc, seq, _MISSION_TYPE)
-                    )
+                    self.link.send(functools.partial(_encode_request, target=(ts, tc), seq=seq))
                     deadline = time.monotonic() + t.timeout_s
                     while (left := deadline - time.monotonic()) > 0:
                         try:
