@@ -13,6 +13,7 @@ from functools import partial
 from pathlib import Path
 
 import numpy as np
+from peers import pyastar2d_path  # benchmarks/peers.py, beside this script
 from skimage.morphology import skeletonize
 from timing import median_ms  # benchmarks/timing.py, beside this script
 
@@ -20,7 +21,7 @@ from companion.maps.dungeon import DungeonParams, generate_dungeons
 from companion.maps.grid import OccupancyGrid
 from companion.maps.regions import sample_queries
 from companion.roadmap.build import build_roadmap
-from companion.roadmap.grid_astar import grid_astar, pyastar2d_path
+from companion.roadmap.grid_astar import grid_astar
 from companion.roadmap.maprm import build_maprm
 from companion.roadmap.polygons import obstacle_polygons
 from companion.skeleton import ZhangSuenSkeletonizer, get_skeletonizer

@@ -1,17 +1,19 @@
-"""``plan``, ``bench plan`` and ``demo`` subcommands."""
+"""The ``plan`` subcommand: one query on one map, as text or JSON, optionally with a figure."""
 
 from __future__ import annotations
 
 import argparse
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from companion.cli_args import add_arguments, from_args
 from companion.errors import InputError, NoPathError
-from companion.maps.grid import OccupancyGrid
+from companion.maps.grid import PAPER_RESOLUTION_M, OccupancyGrid
 from companion.maps.io import load_map
 from companion.plot import plot_plans
 from companion.roadmap.planners import METHODS, PlannerOptions, PlanResult, make_planner
@@ -33,22 +35,46 @@ def parse_point(text: str, what: str) -> tuple[float, float]:
     return x, y
 
 
+def _point_field(help_text: str, **flag: str) -> Any:
+    return field(default=None, metadata={"help": help_text, "parse": parse_point, "metavar": "X,Y", **flag})
+
+
 @dataclass(frozen=True)
 class PlanConfig:
-    """One ``plan`` run. Points are image (x = column, y = row) unless given in metres."""
+    """One ``plan`` run. Points are image (x = column, y = row) unless given in metres.
 
-    map_path: Path
-    method: str = "skelunet"
-    start_px: tuple[float, float] | None = None
-    goal_px: tuple[float, float] | None = None
-    start_m: tuple[float, float] | None = None
-    goal_m: tuple[float, float] | None = None
-    invert: bool = False
-    resolution_m: float | None = None
+    The ``plan`` flags and their help come from these fields (``companion.cli_args``)."""
+
+    map_path: Path = field(
+        metadata={
+            "help": "map file: PNG/BMP (white = obstacle), ROS YAML, MovingAI .map, .npy",
+            "flag": "--map",
+        }
+    )
+    method: str = field(default="skelunet", metadata={"help": "planner", "choices": METHODS})
+    start_px: tuple[float, float] | None = _point_field(
+        "start X,Y in image cells (X = column, Y = row, row 0 at the top)", flag="--start"
+    )
+    goal_px: tuple[float, float] | None = _point_field("goal X,Y in image cells", flag="--goal")
+    start_m: tuple[float, float] | None = _point_field("start x,y in world metres (ROS map frame)")
+    goal_m: tuple[float, float] | None = _point_field("goal x,y in world metres")
+    invert: bool = field(default=False, metadata={"help": "image maps: dark = obstacle"})
+    resolution_m: float | None = field(
+        default=None, metadata={"help": f"image maps: metres per cell (default {PAPER_RESOLUTION_M})"}
+    )
     options: PlannerOptions = PlannerOptions()
-    json_out: bool = False
-    plot: Path | None = None
-    roadmap_file: Path | None = None
+    json_out: bool = field(default=False, metadata={"help": "print the result as JSON", "flag": "--json"})
+    plot: Path | None = field(
+        default=None, metadata={"help": "write a PNG of map, skeleton, roadmap and path"}
+    )
+    roadmap_file: Path | None = field(
+        default=None,
+        metadata={
+            "help": "roadmap file (.npz): reused when it exists and was built for this map and method, "
+            "else written",
+            "flag": "--roadmap",
+        },
+    )
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -141,27 +167,7 @@ def _maybe_plot(
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    cfg = PlanConfig(
-        map_path=Path(args.map),
-        method=args.method,
-        start_px=None if args.start is None else parse_point(args.start, "--start"),
-        goal_px=None if args.goal is None else parse_point(args.goal, "--goal"),
-        start_m=None if args.start_m is None else parse_point(args.start_m, "--start-m"),
-        goal_m=None if args.goal_m is None else parse_point(args.goal_m, "--goal-m"),
-        invert=args.invert,
-        resolution_m=args.resolution_m,
-        options=PlannerOptions(
-            k=args.k,
-            repair=not args.no_repair,
-            maprm_samples=args.maprm_samples,
-            seed=args.seed,
-            smooth_clearance_px=args.smooth_clearance_px,
-            skelunet_model=args.model,  # PlannerOptions makes it a Path and checks it exists
-        ),
-        json_out=args.json,
-        plot=None if args.plot is None else Path(args.plot),
-        roadmap_file=None if args.roadmap is None else Path(args.roadmap),
-    )
+    cfg = from_args(PlanConfig, args)
     report, _, code = run_plan(cfg)
     if cfg.json_out:
         print(json.dumps(report))
@@ -178,35 +184,5 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plan", help="plan one path on a map")
-    p.add_argument(
-        "--map", required=True, help="map file: PNG/BMP (white = obstacle), ROS YAML, MovingAI .map, .npy"
-    )
-    p.add_argument("--start", help="start X,Y in image cells (X = column, Y = row, row 0 at the top)")
-    p.add_argument("--goal", help="goal X,Y in image cells")
-    p.add_argument("--start-m", help="start x,y in world metres (ROS map frame)")
-    p.add_argument("--goal-m", help="goal x,y in world metres")
-    p.add_argument("--method", choices=METHODS, default="skelunet", help="planner (default: skelunet)")
-    p.add_argument(
-        "--k", type=int, default=PlannerOptions.k, help="roadmap neighbours per vertex (default 6)"
-    )
-    p.add_argument("--model", help="skelunet: an exported SkelUnet .onnx to use instead of the shipped model")
-    p.add_argument("--no-repair", action="store_true", help="do not join broken roadmap components")
-    p.add_argument("--maprm-samples", type=int, default=PlannerOptions.maprm_samples)
-    p.add_argument("--seed", type=int, default=0, help="random seed (MAPRM sampling)")
-    p.add_argument(
-        "--smooth-clearance-px",
-        type=float,
-        default=None,
-        help="also report a shortcut-smoothed path keeping this clearance (cells)",
-    )
-    p.add_argument("--invert", action="store_true", help="image maps: dark = obstacle")
-    p.add_argument(
-        "--resolution-m", type=float, default=None, help="image maps: metres per cell (default 0.125)"
-    )
-    p.add_argument("--json", action="store_true", help="print the result as JSON")
-    p.add_argument("--plot", help="write a PNG of map, skeleton, roadmap and path")
-    p.add_argument(
-        "--roadmap",
-        help="roadmap file (.npz): reused when it exists and was built for this map and method, else written",
-    )
+    add_arguments(p, PlanConfig)
     p.set_defaults(func=_cmd_plan)

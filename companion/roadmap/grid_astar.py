@@ -12,11 +12,8 @@ the graph of the no-corner-cutting steps between the free cells of the octile el
 above the octile distance and doubles until the goal is reached, so the length returned is optimal (the
 path among equally short ones may differ from an A*'s).
 
-:func:`pyastar2d_path` wraps pyastar2d (C++), the benchmark peer. It is *not* the same problem: pyastar2d
-charges a diagonal step like an orthogonal one (the target cell's weight, 1 here), so it minimises the
-number of steps, and it allows corner cutting (a diagonal squeezing between two blocked cells). Its paths
-can therefore be shorter than the no-corner-cutting optimum in octile length, or longer than the octile
-optimum where it trades diagonals for orthogonal steps; the wrapper reports the octile length of its path.
+The benchmark peer pyastar2d (C++) solves a different problem (diagonal steps cost 1, corners may be
+cut); its wrapper is ``benchmarks/peers.py``, outside the installed package.
 """
 
 from __future__ import annotations
@@ -28,7 +25,7 @@ import numpy as np
 from companion.errors import InputError, NoPathError
 from companion.roadmap.gridpaths import shortest_path
 
-__all__ = ["grid_astar", "pyastar2d_path", "octile_length", "SQRT2"]
+__all__ = ["grid_astar", "octile_length", "SQRT2"]
 
 SQRT2 = math.sqrt(2.0)
 
@@ -97,26 +94,4 @@ def grid_astar(
     path = shortest_path(grid, s, t)
     if path is None:
         raise NoPathError(f"no path from (row, col) = {s} to {t}: they lie in different free regions")
-    return path, octile_length(path)
-
-
-def pyastar2d_path(
-    free: np.ndarray, start_rc: tuple[int, int], goal_rc: tuple[int, int]
-) -> tuple[np.ndarray, float]:
-    """The benchmark peer: pyastar2d (C++) on the same grid, diagonals allowed.
-
-    Same signature and errors as :func:`grid_astar`, but a different problem (module docstring): each step
-    costs 1 whether diagonal or not, and corners may be cut. The length returned is the octile length
-    (orthogonal 1, diagonal sqrt(2)) of the path pyastar2d found, so the two can be compared.
-    """
-    import pyastar2d  # the peer is a dev dependency only
-
-    grid = _check_query(free, start_rc, goal_rc)
-    weights = np.where(grid, np.float32(1.0), np.float32(np.inf)).astype(np.float32)
-    s = (int(start_rc[0]), int(start_rc[1]))
-    t = (int(goal_rc[0]), int(goal_rc[1]))
-    path = pyastar2d.astar_path(weights, s, t, allow_diagonal=True)
-    if path is None:
-        raise NoPathError(f"no path from (row, col) = {s} to {t}: they lie in different free regions")
-    path = np.asarray(path, dtype=np.int64).reshape(-1, 2)
     return path, octile_length(path)

@@ -1,4 +1,4 @@
-"""Grid A* baseline: hand-computed answers, path invariants, MovingAI optimal lengths, the pyastar2d peer."""
+"""Grid A* baseline: hand-computed answers, path invariants, MovingAI optimal lengths."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from companion.errors import InputError, NoPathError
 from companion.maps import load_movingai_map, load_scenarios
-from companion.roadmap.grid_astar import grid_astar, octile_length, pyastar2d_path
+from companion.roadmap.grid_astar import grid_astar, octile_length
 from tests.shared_data import SHARED_DATA
 
 SQRT2 = math.sqrt(2.0)
@@ -76,9 +76,6 @@ def test_no_corner_cutting_between_two_diagonal_cells() -> None:
     with pytest.raises(NoPathError, match="no path") as info:
         grid_astar(free, (0, 0), (1, 1))
     assert "different free regions" in info.value.reason
-    # the peer cuts that corner: documented difference
-    path, length = pyastar2d_path(free, (0, 0), (1, 1))
-    assert path.tolist() == [[0, 0], [1, 1]] and length == pytest.approx(SQRT2)
 
 
 @pytest.mark.parametrize(
@@ -166,20 +163,3 @@ def test_movingai_paths_are_valid() -> None:
     for s in scenarios[::25]:
         path, _ = grid_astar(free, s.start_rc, s.goal_rc)
         assert_valid_path(free, path, s.start_rc, s.goal_rc)
-
-
-def test_pyastar2d_wrapper_gives_a_valid_8_connected_path() -> None:
-    free = np.random.default_rng(5).random((40, 40)) < 0.75
-    free[0, :] = free[:, 39] = True  # a free border row and column keep start and goal connected
-    ours_path, ours = grid_astar(free, (0, 0), (39, 39))
-    path, length = pyastar2d_path(free, (0, 0), (39, 39))
-    assert tuple(path[0]) == (0, 0) and tuple(path[-1]) == (39, 39)
-    assert free[path[:, 0], path[:, 1]].all()
-    assert (np.abs(np.diff(path, axis=0)).max(axis=1) == 1).all()
-    assert length == pytest.approx(octile_length(path))
-    # pyastar2d minimises steps (diagonal cost 1): never more steps than our path
-    assert len(path) <= len(ours_path) and ours > 0
-    with pytest.raises(NoPathError, match="start"):
-        pyastar2d_path(grid("#."), (0, 0), (0, 1))
-    with pytest.raises(NoPathError, match="no path"):
-        pyastar2d_path(grid(".#."), (0, 0), (0, 2))
