@@ -11,7 +11,7 @@ import re
 import sys
 from collections.abc import Callable, Sequence
 
-from companion import cli_bench, cli_plan
+from companion import cli_demo, cli_plan
 from companion.daemon import cli as daemon_cli
 from companion.errors import InputError, NoPathError, SkelNavError
 from companion.learning import cli as learning_cli
@@ -31,7 +31,7 @@ class _Parser(argparse.ArgumentParser):
 
 def _command_modules() -> list[Callable[[argparse._SubParsersAction], None]]:
     """Each module adds its subcommands; handlers are stored as ``func`` on the parsed namespace."""
-    return [cli_plan.add_commands, cli_bench.add_commands, learning_cli.add_commands, daemon_cli.add_commands]
+    return [cli_plan.add_commands, cli_demo.add_commands, learning_cli.add_commands, daemon_cli.add_commands]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -83,7 +83,11 @@ def add_arguments(parser: argparse.ArgumentParser, cls: type) -> None:
         else:
             kwargs["default"] = f.default
             if f.default is not None:
-                shown = f.default.name if isinstance(f.default, Path) else f.default
+                shown = f.default
+                if isinstance(shown, Path):
+                    shown = shown.name
+                elif isinstance(shown, tuple):
+                    shown = ",".join(str(v) for v in shown)
                 helptext = f"{helptext} (default {shown})"
         parser.add_argument(flag, help=helptext, **kwargs)
 
@@ -104,7 +108,7 @@ def from_args(cls: type[T], args: argparse.Namespace, **overrides: Any) -> T:
             continue
         value = getattr(args, f.name)
         parse = f.metadata.get("parse")
-        if parse is not None and value is not None:
+        if parse is not None and isinstance(value, str):  # given on the command line (defaults are typed)
             value = parse(value, _flag(f))
         kwargs[f.name] = value
     return cls(**kwargs)

@@ -152,34 +152,6 @@ def test_subprocess_one_line_no_traceback(tmp_path):
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
 
-def test_bench_plan_writes_csv(tmp_path, capsys):
-    maps = tmp_path / "maps"
-    maps.mkdir()
-    cv2.imwrite(str(maps / "a.png"), ROOM * 255)
-    cv2.imwrite(str(maps / "b.png"), np.pad(ROOM, 2, constant_values=1) * 255)
-    out = tmp_path / "r.csv"
-    argv = f"bench plan --maps {maps} --methods zhang-suen,astar --queries 5 --out {out}".split()
-    code, stdout, _ = _run(argv, capsys)
-    assert code == 0 and out.exists()
-    lines = out.read_text().strip().splitlines()
-    assert len(lines) == 1 + 2 * 2 * 5
-    assert "solved" in stdout
-
-
-def test_bench_plan_movingai_scen(capsys, tmp_path):
-    data = SHARED_DATA / "movingai"
-    out = tmp_path / "scen.csv"
-    scen = data / "random-32-32-10-random-1.scen"
-    code, _, _ = _run(f"bench plan --maps {data} --scen {scen} --methods astar --out {out}".split(), capsys)
-    assert code == 0
-    import csv
-
-    rows = list(csv.DictReader(out.open()))
-    assert rows and all(r["status"] == "ok" for r in rows)
-    for r in rows:
-        assert float(r["length_px"]) == pytest.approx(float(r["optimal_px"]), abs=1e-4)
-
-
 def test_roadmap_file_is_written_then_reused(map_png, tmp_path, capsys):
     rm_file = tmp_path / "room.npz"
     argv = [

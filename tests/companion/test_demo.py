@@ -2,7 +2,7 @@ import json
 
 import cv2
 
-from companion.cli_bench import run_demo
+from companion.cli_demo import run_demo
 
 
 def test_demo_plans_every_available_method_and_draws(tmp_path, capsys):
