@@ -2,7 +2,7 @@
 
 Prints Markdown tables of medians with ratios to peers measured in the same run:
 
-* roadmap build per stage (skeleton, polygons, graph, repair) of ``skelunet`` and ``zhang-suen``
+* roadmap build per stage (skeleton, graph, repair) of ``skelunet`` and ``zhang-suen``
   (``make_planner(method).prepare(grid)``) against scikit-image's Zhang-Suen
   (``skeletonize(method="zhang")``) of the same grid, on two stand-ins of navigation2's maps (the depot,
   604 × 307 at 0.05 m, and the warehouse, 1674 × 1006 at 0.03 m; the nav2 maps themselves are not shipped:
@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 from skimage.morphology import skeletonize
+from peers import pyastar2d_path  # benchmarks/peers.py, beside this script
 from timing import median_ms  # benchmarks/timing.py, beside this script
 
 from companion.maps.dungeon import DungeonParams, generate_dungeons
@@ -34,11 +35,11 @@ from companion.maps.grid import OccupancyGrid
 from companion.maps.indoor import generate_indoor_map
 from companion.maps.io import load_map
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions
-from companion.roadmap.grid_astar import grid_astar, pyastar2d_path
+from companion.roadmap.grid_astar import grid_astar
 from companion.roadmap.planners import make_planner
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
-STAGES = ("skeleton", "polygons", "graph", "repair")
+STAGES = ("skeleton", "graph", "repair")
 PAPER_M = 0.125
 
 
@@ -52,7 +53,9 @@ def nav2_stand_in(shape: tuple[int, int], resolution_m: float, seed: int) -> Occ
     h_m, w_m = shape[0] * resolution_m, shape[1] * resolution_m
     th, tw = math.ceil(h_m / PAPER_M / 64), math.ceil(w_m / PAPER_M / 64)
     fams = ("house", "warehouse", "clutter", "dungeon")
-    tiles = [[generate_indoor_map(fams[int(rng.integers(len(fams)))], rng) for _ in range(tw)] for _ in range(th)]
+    tiles = [
+        [generate_indoor_map(fams[int(rng.integers(len(fams)))], rng) for _ in range(tw)] for _ in range(th)
+    ]
     coarse = np.block(tiles)
     for i in range(th):  # doors 8 cells wide through the tile seams, so the map holds a few big regions
         for j in range(tw):
@@ -88,9 +91,6 @@ def bench_build(grid: OccupancyGrid, repeats: int) -> dict[str, float]:
         for stage in STAGES:
             row[f"{tag} {stage}"] = float(np.median([r.get(stage, 0.0) for r in runs]))
         row[f"{tag} build"] = float(np.median([sum(r.get(s, 0.0) for s in STAGES) for r in runs]))
-        row[f"{tag} build − polygons"] = float(
-            np.median([sum(r.get(s, 0.0) for s in STAGES if s != "polygons") for r in runs])
-        )
     return row
 
 
@@ -165,9 +165,13 @@ def bench_astar(size: int, n_queries: int, repeats: int, seed: int) -> dict[str,
         cells = np.argwhere(labels == biggest)
         for a, b in cells[rng.integers(0, len(cells), size=(n_queries, 2))]:
             s, t = (int(a[0]), int(a[1])), (int(b[0]), int(b[1]))
-            acc.setdefault("pyastar2d (peer)", []).append(median_ms(partial(pyastar2d_path, grid.free, s, t), repeats))
+            acc.setdefault("pyastar2d (peer)", []).append(
+                median_ms(partial(pyastar2d_path, grid.free, s, t), repeats)
+            )
             acc.setdefault("grid_astar", []).append(median_ms(partial(grid_astar, grid.free, s, t), repeats))
-            acc.setdefault("pure-Python A* (before)", []).append(median_ms(partial(python_astar, grid.free, s, t), 1))
+            acc.setdefault("pure-Python A* (before)", []).append(
+                median_ms(partial(python_astar, grid.free, s, t), 1)
+            )
     return {k: float(np.median(v)) for k, v in acc.items()}
 
 
@@ -210,10 +214,19 @@ def main(argv: list[str] | None = None) -> int:
             builds[name] = bench_build(g, reps)
         out.append(table("roadmap build (median ms)", builds, "skimage zhang (peer)"))
     if args.only in (None, "join"):
-        out.append(table("join vs network (median ms)", {"tiled 16×16 dungeons": bench_join(reps, args.seed)},
-                         "network forward (1024²)"))
+        out.append(
+            table(
+                "join vs network (median ms)",
+                {"tiled 16×16 dungeons": bench_join(reps, args.seed)},
+                "network forward (1024²)",
+            )
+        )
     if args.only in (None, "astar"):
-        plan = {64: (10, 5), 256: (6, 3), 1024: (3, 1)} if not args.quick else {64: (4, 3), 256: (3, 1), 1024: (2, 1)}
+        plan = (
+            {64: (10, 5), 256: (6, 3), 1024: (3, 1)}
+            if not args.quick
+            else {64: (4, 3), 256: (3, 1), 1024: (2, 1)}
+        )
         res = {f"{s}²": bench_astar(s, q, r, args.seed) for s, (q, r) in plan.items()}
         out.append(table("grid A* query (median ms)", res, "pyastar2d (peer)"))
     text = "Ratios in parentheses: to the peer row, measured in the same run.\n\n" + "\n\n".join(out)

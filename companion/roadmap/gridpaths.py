@@ -34,7 +34,16 @@ import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
-__all__ = ["GridGraph", "grid_graph", "spanning_paths", "nearest_path", "shortest_path", "SQRT2"]
+__all__ = [
+    "GridGraph",
+    "grid_graph",
+    "cells_graph",
+    "spanning_paths",
+    "spanning_paths_cells",
+    "nearest_path",
+    "shortest_path",
+    "SQRT2",
+]
 
 SQRT2 = math.sqrt(2.0)
 # Forward half of the 8-neighbourhood in raster order (the graph is undirected): E, SW, S, SE.
@@ -44,26 +53,32 @@ _GROWTH = 2.0  # bound growth per retry of nearest_path / shortest_path
 
 @dataclass(frozen=True)
 class GridGraph:
-    """The passable cells of a box as an undirected graph.
+    """Passable cells of an (h, w) grid as an undirected graph.
 
-    ``csr`` float64 (N, N), each edge stored once (from the smaller node); ``cells`` int64 (N,) flat
-    index in the box of node i; ``node_of`` int64 (h*w,) node of each flat cell, -1 where not passable;
-    ``shape`` (h, w) of the box; ``src``, ``dst``, ``weight`` the edge list (E,).
+    ``csr`` float64 (N, N), each edge stored once (from the smaller node); ``cells`` int64 (N,) sorted flat
+    index of node i in the grid; ``shape`` (h, w); ``src``, ``dst``, ``weight`` the edge list (E,).
     """
 
     csr: csr_matrix
     cells: np.ndarray
-    node_of: np.ndarray
     shape: tuple[int, int]
     src: np.ndarray
     dst: np.ndarray
     weight: np.ndarray
 
+    def nodes_of(self, flat: np.ndarray) -> np.ndarray:
+        """Node of each flat cell index, -1 where the cell is not passable."""
+        flat = np.asarray(flat, dtype=np.int64)
+        if self.cells.size == 0:
+            return np.full(flat.shape, -1, dtype=np.int64)
+        pos = np.minimum(np.searchsorted(self.cells, flat), self.cells.size - 1)
+        return np.where(self.cells[pos] == flat, pos, -1)
+
 
 def grid_graph(
     passable: np.ndarray, *, cell_cost: np.ndarray | None = None, corner_cutting: bool = False
 ) -> GridGraph:
-    """Graph of the 8-connected steps between passable cells.
+    """Graph of the 8-connected steps between passable cells (dense: O(h·w) array work).
 
     Parameters
     ----------
@@ -90,19 +105,63 @@ def grid_graph(
         if dr and dc and not corner_cutting:
             ok &= shifted(dr, 0) & shifted(0, dc)
         valid.append(ok.reshape(-1)[cells])
-    v = np.stack(valid, axis=1)  # (N, 4): which forward steps exist, node-major = sorted columns per row
+    v = np.stack(valid, axis=1)  # (N, 4): which forward steps exist
     step = np.array([dr * w + dc for dr, dc in _FORWARD], dtype=np.int64)
+    dst = np.where(v, node_of[np.minimum(cells[:, None] + step[None, :], h * w - 1)], -1)
+    cost = None if cell_cost is None else np.asarray(cell_cost, dtype=np.float64).reshape(-1)[cells]
+    return _assemble(cells, (h, w), dst, cost)
+
+
+def cells_graph(
+    shape: tuple[int, int],
+    cells: np.ndarray,
+    *,
+    cell_cost: np.ndarray | None = None,
+    corner_cutting: bool = False,
+) -> GridGraph:
+    """:func:`grid_graph` of a sparse set of passable cells (O(N log N), no array of the grid's size).
+
+    ``cells`` int (N,) sorted unique flat indices into an (h, w) grid; ``cell_cost`` float (N,) per cell.
+    """
+    h, w = shape
+    cells = np.asarray(cells, dtype=np.int64)
+    n = cells.size
+    col = cells % w
+
+    def lookup(dr: int, dc: int) -> np.ndarray:
+        target = cells + dr * w + dc
+        pos = np.minimum(np.searchsorted(cells, target), max(n - 1, 0))
+        ok = cells[pos] == target if n else np.zeros(0, dtype=bool)
+        if dc > 0:
+            ok &= col < w - 1
+        elif dc < 0:
+            ok &= col > 0
+        return np.where(ok, pos, -1)
+
+    dst = np.stack([lookup(dr, dc) for dr, dc in _FORWARD], axis=1)
+    if not corner_cutting:
+        for k, (dr, dc) in enumerate(_FORWARD):
+            if dr and dc:
+                dst[:, k] = np.where((lookup(dr, 0) >= 0) & (lookup(0, dc) >= 0), dst[:, k], -1)
+    cost = None if cell_cost is None else np.asarray(cell_cost, dtype=np.float64).reshape(-1)
+    return _assemble(cells, (h, w), dst, cost)
+
+
+def _assemble(
+    cells: np.ndarray, shape: tuple[int, int], dst: np.ndarray, cost: np.ndarray | None
+) -> GridGraph:
+    """GridGraph from the forward neighbour nodes ``dst`` int (N, 4) (-1: no step), in raster order."""
+    v = dst >= 0
     length = np.array([SQRT2 if dr and dc else 1.0 for dr, dc in _FORWARD])
-    rows_of = np.broadcast_to(np.arange(cells.size)[:, None], v.shape)[v]
-    dst = node_of[(cells[:, None] + step[None, :])[v]]
+    src = np.broadcast_to(np.arange(cells.size)[:, None], v.shape)[v]
+    to = dst[v]
     weight = np.broadcast_to(length[None, :], v.shape)[v].copy()
-    if cell_cost is not None:
-        c = np.asarray(cell_cost, dtype=np.float64).reshape(-1)[cells]
-        weight *= 0.5 * (c[rows_of] + c[dst])
+    if cost is not None:
+        weight *= 0.5 * (cost[src] + cost[to])
     indptr = np.zeros(cells.size + 1, dtype=np.int64)
     np.cumsum(v.sum(axis=1), out=indptr[1:])
-    csr = csr_matrix((weight, dst, indptr), shape=(cells.size, cells.size))
-    return GridGraph(csr, cells, node_of, (h, w), rows_of, dst, weight)
+    csr = csr_matrix((weight, to, indptr), shape=(cells.size, cells.size))
+    return GridGraph(csr, cells, shape, src, to, weight)
 
 
 def _box(mask: np.ndarray, margin: int = 1) -> tuple[slice, slice]:
@@ -155,55 +214,120 @@ def spanning_paths(
         join stay apart (a forest).
     """
     src_rc = np.asarray(sources_rc, dtype=np.int64).reshape(-1, 2)
-    grp = np.asarray(groups).reshape(-1)
-    if len(grp) != len(src_rc):
-        raise ValueError(f"sources ({len(src_rc)}) and groups ({len(grp)}) differ in length")
-    gid, grp = np.unique(grp, return_inverse=True)
-    if gid.size < 2:
+    if np.unique(np.asarray(groups)).size < 2:
         return []
     ok = np.asarray(passable, dtype=bool)
     box = _box(ok)
     r0, c0 = box[0].start, box[1].start
-    g = grid_graph(
-        ok[box], cell_cost=None if cell_cost is None else cell_cost[box], corner_cutting=corner_cutting
-    )
+    cost = None if cell_cost is None else cell_cost[box]
+    g = grid_graph(ok[box], cell_cost=cost, corner_cutting=corner_cutting)
     bw = g.shape[1]
-    nodes = g.node_of[(src_rc[:, 0] - r0) * bw + (src_rc[:, 1] - c0)]
+    paths = _spanning(g, (src_rc[:, 0] - r0) * bw + (src_rc[:, 1] - c0), groups)
+    return [np.stack([f // bw + r0, f % bw + c0], axis=1) for f in paths]
+
+
+def spanning_paths_cells(
+    shape: tuple[int, int],
+    cells: np.ndarray,
+    sources: np.ndarray,
+    groups: np.ndarray,
+    *,
+    cell_cost: np.ndarray | None = None,
+    corner_cutting: bool = False,
+) -> list[np.ndarray]:
+    """:func:`spanning_paths` on a sparse set of passable cells, all as flat indices into an (h, w) grid.
+
+    ``cells`` int (N,) sorted unique; ``sources`` int (K,) ⊂ cells; ``groups`` int (K,); ``cell_cost``
+    float (N,) per cell. Returns the paths as int64 (M,) flat indices.
+    """
+    g = cells_graph(shape, cells, cell_cost=cell_cost, corner_cutting=corner_cutting)
+    return _spanning(g, np.asarray(sources, dtype=np.int64), groups)
+
+
+def _spanning(g: GridGraph, sources: np.ndarray, groups: np.ndarray) -> list[np.ndarray]:
+    """The kernel: one multi-source Dijkstra, the cheapest contact per pair of groups, their MST, traced.
+    Sources and returned paths are flat cell indices of ``g``'s grid.
+
+    Each group's sources are contracted into one node first (an edge from a group to a cell keeps the
+    cheapest of its parallel steps), so the search's size is the number of non-source cells: a skeleton
+    piece of thousands of cells costs one node.
+    """
+    gid, grp = np.unique(np.asarray(groups).reshape(-1), return_inverse=True)
+    if len(grp) != len(sources):
+        raise ValueError(f"sources ({len(sources)}) and groups ({len(grp)}) differ in length")
+    n_g = gid.size
+    if n_g < 2:
+        return []
+    nodes = g.nodes_of(sources)
     if (nodes < 0).any():
         raise ValueError("every source must be a passable cell")
+    n = len(g.cells)
+    is_source = np.zeros(n, dtype=bool)
+    is_source[nodes] = True
+    others = np.flatnonzero(~is_source)
+    n_f = others.size
+    new_id = np.empty(n, dtype=np.int64)
+    new_id[others] = np.arange(n_f)
+    new_id[nodes] = n_f + grp
+    ua, ub = new_id[g.src], new_id[g.dst]
+    inner = ua != ub
+    ua, ub, a, b, w = ua[inner], ub[inner], g.src[inner], g.dst[inner], g.weight[inner]
+    flip = ua > ub
+    u, v = np.where(flip, ub, ua), np.where(flip, ua, ub)
+    orig_u, orig_v = np.where(flip, b, a), np.where(flip, a, b)
+    # Parallel edges (a group to one cell through several of its sources): keep the cheapest. Only edges
+    # that touch a group can be parallel.
+    key = u * (n_f + n_g) + v
+    touch = np.flatnonzero(v >= n_f)
+    best_touch = touch[_first_per_key(key[touch], w[touch])]
+    keep = np.concatenate([np.flatnonzero(v < n_f), best_touch])
+    keep = keep[np.argsort(key[keep], kind="stable")]
+    u, v, w, orig_u, orig_v, keys = u[keep], v[keep], w[keep], orig_u[keep], orig_v[keep], key[keep]
+    indptr = np.searchsorted(u, np.arange(n_f + n_g + 1))  # edges are sorted by (u, v)
+    csr = csr_matrix((w, v, indptr), shape=(n_f + n_g, n_f + n_g))
     dist, pred, origin = dijkstra(
-        g.csr, directed=False, indices=nodes, min_only=True, return_predecessors=True
+        csr, directed=False, indices=n_f + np.arange(n_g), min_only=True, return_predecessors=True
     )
-    group_of_node = np.full(len(g.cells), -1, dtype=np.int64)
-    group_of_node[nodes] = grp
-    a, b = g.src, g.dst
-    reach = origin[a] >= 0
-    reach &= origin[b] >= 0
-    ga = np.where(reach, group_of_node[np.where(reach, origin[a], 0)], -1)
-    gb = np.where(reach, group_of_node[np.where(reach, origin[b], 0)], -1)
-    cand = reach & (ga != gb)
+    ou, ov = origin[u], origin[v]
+    cand = (ou >= 0) & (ov >= 0) & (ou != ov)
     if not cand.any():
         return []
-    ea, eb = a[cand], b[cand]
-    cost = dist[ea] + dist[eb] + g.weight[cand]
-    lo, hi = np.minimum(ga[cand], gb[cand]), np.maximum(ga[cand], gb[cand])
-    # The cheapest contact of every pair of groups (first after sorting by cost, then by pair).
-    order = np.lexsort((cost, hi, lo))
-    key = lo[order] * gid.size + hi[order]
-    first = order[np.r_[True, key[1:] != key[:-1]]]
-    n_g = gid.size
-    pair_graph = coo_matrix((cost[first], (lo[first], hi[first])), shape=(n_g, n_g)).tocsr()
+    k_all = np.flatnonzero(cand)
+    cost = dist[u[k_all]] + dist[v[k_all]] + w[k_all]
+    lo = np.minimum(ou[k_all], ov[k_all]) - n_f
+    hi = np.maximum(ou[k_all], ov[k_all]) - n_f
+    # The cheapest contact of every pair of groups (first after sorting by pair, then cost).
+    best = _first_per_key(lo * n_g + hi, cost)
+    pair_graph = coo_matrix((cost[best], (lo[best], hi[best])), shape=(n_g, n_g)).tocsr()
     tree = minimum_spanning_tree(pair_graph).tocoo()
-    chosen = {(int(i), int(j)) for i, j in zip(tree.row, tree.col, strict=True)}
+    chosen = set(zip(tree.row.tolist(), tree.col.tolist(), strict=True))
+
+    def side(end: int, end_orig: int) -> list[int]:
+        """Original nodes from a contact's end back to the source its search started from."""
+        if end >= n_f:  # the end is a group: the edge's own source cell
+            return [end_orig]
+        chain = _trace(pred, end)  # free nodes ..., then the group's node
+        last, group_node = chain[-2], chain[-1]
+        at = int(np.searchsorted(keys, last * (n_f + n_g) + group_node))
+        return [int(others[x]) for x in chain[:-1]] + [int(orig_v[at])]
+
     paths = []
-    for k in first.tolist():
-        if (int(lo[k]), int(hi[k])) not in chosen:
-            continue
-        chosen.discard((int(lo[k]), int(hi[k])))  # a pair's first (cheapest) contact only
-        node_path = _trace(pred, int(ea[k]))[::-1] + _trace(pred, int(eb[k]))
-        flat = g.cells[np.asarray(node_path, dtype=np.int64)]
-        paths.append(np.stack([flat // bw + r0, flat % bw + c0], axis=1))
+    for k in best.tolist():
+        if (int(lo[k]), int(hi[k])) in chosen:
+            e = int(k_all[k])
+            node_path = side(int(u[e]), int(orig_u[e]))[::-1] + side(int(v[e]), int(orig_v[e]))
+            paths.append(g.cells[np.asarray(node_path, dtype=np.int64)])
     return paths
+
+
+def _first_per_key(key: np.ndarray, value: np.ndarray) -> np.ndarray:
+    """Indices of the smallest ``value`` of each distinct ``key`` (the first among equals), by key."""
+    if key.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    order = np.argsort(value, kind="stable")
+    order = order[np.argsort(key[order], kind="stable")]
+    k = key[order]
+    return order[np.r_[True, k[1:] != k[:-1]]]
 
 
 def nearest_path(
@@ -239,14 +363,14 @@ def nearest_path(
         r0, c0 = box[0].start, box[1].start
         g = grid_graph(ok[box])
         bw = g.shape[1]
-        start = int(g.node_of[(s[0] - r0) * bw + (s[1] - c0)])
+        start = int(g.nodes_of(np.array((s[0] - r0) * bw + (s[1] - c0))))
         dist, pred = dijkstra(
             g.csr, directed=False, indices=start, limit=np.inf if whole else radius, return_predecessors=True
         )
         inside = (tgt[:, 0] >= box[0].start) & (tgt[:, 0] < box[0].stop)
         inside &= (tgt[:, 1] >= box[1].start) & (tgt[:, 1] < box[1].stop)
         cand = np.flatnonzero(inside)
-        t_nodes = g.node_of[(tgt[cand, 0] - r0) * bw + (tgt[cand, 1] - c0)]
+        t_nodes = g.nodes_of((tgt[cand, 0] - r0) * bw + (tgt[cand, 1] - c0))
         d = np.where(t_nodes >= 0, dist[np.maximum(t_nodes, 0)], np.inf)
         if d.size and np.isfinite(d.min()):
             # Every path of length <= radius stays within the box, so the reached minimum is the nearest.
@@ -302,8 +426,9 @@ def shortest_path(
         whole = bool(ellipse.all()) and box[0].stop - box[0].start == h and box[1].stop - box[1].start == w
         g = grid_graph(ok[box] & ellipse)
         bw = g.shape[1]
-        s_node = int(g.node_of[(sr - r0) * bw + (sc - c0)])
-        t_node = int(g.node_of[(tr - r0) * bw + (tc - c0)])
+        s_node, t_node = (
+            int(v) for v in g.nodes_of(np.array([(sr - r0) * bw + sc - c0, (tr - r0) * bw + tc - c0]))
+        )
         dist, pred = dijkstra(
             g.csr,
             directed=False,

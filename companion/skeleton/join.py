@@ -1,14 +1,24 @@
 """Joining a thresholded SkelUnet skeleton into one piece per free region (Zhang-Suen's topology).
 
 :func:`join_fragments` drops speckle and links the remaining 8-connected pieces of each free region by a
-minimum spanning tree of cheapest paths through the model's probabilities.
+minimum spanning tree of cheapest paths through the model's probabilities
+(:func:`companion.roadmap.gridpaths.spanning_paths_cells`: one multi-source Dijkstra over the candidate
+cells of all split regions at once, the cheapest contact between every two pieces whose fronts meet, their
+minimum spanning tree). Its work is proportional to the map only through a few labelling and threshold
+passes; the searches run on lists of candidate cells, never on arrays of the map's size.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from companion.roadmap.gridpaths import spanning_paths_cells
+
 __all__ = ["join_fragments"]
+
+_END_REACH_PX = 8  # the second pass also searches within this many cells (chessboard) of loose ends
+# The later passes search within this many cells of the pieces still apart (doubled until joined).
+_SEARCH_RADIUS_PX = 32
 
 
 def join_fragments(
@@ -22,13 +32,12 @@ def join_fragments(
     """Make the skeleton of every free region one piece, as Zhang-Suen's is, at the least added cost.
 
     ``skeleton`` bool (H, W) ⊂ ``free`` bool (H, W); ``prob`` float (H, W), the model's probabilities.
-    In each free region with several 8-connected skeleton pieces, pieces of fewer than
-    ``min_fragment_px`` cells are dropped (speckle), and the rest are joined by a minimum spanning tree
-    of cheapest 8-connected paths through free cells, a cell costing 1 − prob (so the joins follow the
-    model's own sub-threshold ridge): one multi-source Dijkstra (scipy) finds, for every pair of pieces
-    whose fronts meet, their cheapest link. The search first runs only on cells with prob >=
-    ``likely_prob`` (plus the skeleton), then also within 8 cells of the pieces' loose ends, and on a
-    region's every cell only where both leave it in pieces. A free region without any
+    In each free region (8-connected) with several 8-connected skeleton pieces, pieces of fewer than
+    ``min_fragment_px`` cells are dropped (speckle; never a region's largest piece), and the rest are
+    joined by a minimum spanning tree of cheapest 8-connected paths through free cells, a cell costing
+    1 − prob (so the joins follow the model's own sub-threshold ridge). The search first runs only on
+    cells with prob >= ``likely_prob`` (plus the skeleton), then also within 8 cells of the pieces' loose
+    ends, and on a region's every cell only where both leave it in pieces. A free region without any
     skeleton cell gets its most probable cell (Zhang-Suen never deletes a region entirely). Maps whose
     regions each hold one piece (nearly all) cost two labelling passes.
     """
@@ -36,15 +45,24 @@ def join_fragments(
 
     skel = np.asarray(skeleton, dtype=bool).copy()
     free = np.asarray(free, dtype=bool)
-    prob = np.asarray(prob, dtype=np.float64)
+    prob = np.asarray(prob)  # float32 from the network; converted per searched cell only
+    h, w = free.shape
     n_r, r_lab = cv2.connectedComponents(free.view(np.uint8), connectivity=8)
-    s_lab, comp_region, per_region = _pieces(skel, r_lab, n_r)
-    for region in np.flatnonzero(per_region[1:] == 0) + 1:
-        cell = np.unravel_index(int(np.argmax(np.where(r_lab == region, prob, -1.0))), prob.shape)
-        skel[cell] = True
+    r_flat = r_lab.reshape(-1)
+    s_flat = skel.reshape(-1)
+    s_lab, comp_region, per_region, sizes = _pieces(skel, r_flat, n_r)
+    empty = np.flatnonzero(per_region[1:] == 0) + 1
+    if empty.size:
+        from scipy import ndimage
+
+        boxes = ndimage.find_objects(r_lab)
+        for region in empty.tolist():
+            box = boxes[region - 1]
+            sub = np.where(r_lab[box] == region, prob[box], -1.0)
+            r, c = np.unravel_index(int(np.argmax(sub)), sub.shape)  # the first maximum in raster order
+            skel[box[0].start + r, box[1].start + c] = True
     if (per_region[1:] <= 1).all():
         return skel
-    sizes = np.bincount(s_lab.ravel(), minlength=len(comp_region))
     # Drop specks, but never a region's largest piece.
     largest = np.zeros(n_r, dtype=np.int64)
     order = np.argsort(sizes[1:], kind="stable") + 1
@@ -53,109 +71,115 @@ def join_fragments(
     speck = (sizes < min_fragment_px) & multi
     speck[largest[comp_region[1:]]] = False
     speck[0] = False
-    skel[speck[s_lab]] = False
+    cells = np.flatnonzero(s_flat)
+    s_flat[cells[speck[s_lab.reshape(-1)[cells]]]] = False
     keep = multi & ~speck
     keep[0] = False
     pieces = np.bincount(comp_region[keep], minlength=n_r)
-    if pieces.max(initial=0) > 1:
-        # Search first through the cells the model finds at all likely, where the joins nearly always run
-        # (a graph a fraction of the regions' size), then also near the pieces' loose ends (a gap opens
-        # between two ends), then whole regions: each pass only for the regions still in pieces.
-        likely = skel | (prob >= likely_prob)
-        neighbours = cv2.filter2D(skel.view(np.uint8), cv2.CV_8U, np.ones((3, 3), np.float32), borderType=0)
-        ends = skel & (neighbours <= 2)  # a piece's loose ends (itself + at most one neighbour)
-        band = likely | cv2.dilate(ends.view(np.uint8), np.ones((17, 17), np.uint8)).view(bool)
-        for allowed in (likely, band, None):
-            split = pieces[r_lab] > 1
-            _join_within(skel, s_lab, keep, prob, split if allowed is None else split & allowed)
-            s_lab, comp_region, pieces = _pieces(skel, r_lab, n_r)
-            if pieces.max(initial=0) <= 1:
-                break
-            keep = pieces[comp_region] > 1
-            keep[0] = False
+    if pieces.max(initial=0) <= 1:
+        return skel
+    # Search first through the cells the model finds at all likely, where the joins nearly always run
+    # (a fraction of the regions' cells), then also near the pieces' loose ends (a gap opens between two
+    # ends), then whole regions: each pass only for the regions still in pieces, the last two only
+    # within a box around each piece but a region's largest (grown until the region is joined).
+    likely_mask = skel | (prob >= likely_prob)
+    ends = _loose_ends(skel)
+    prob_flat = prob.reshape(-1)
+    free_flat = free.reshape(-1)
+    passes = [("likely", None), ("band", _SEARCH_RADIUS_PX)]
+    passes += [("region", _SEARCH_RADIUS_PX << k) for k in range(max(h, w).bit_length() + 1)]
+    for stage, radius in passes:
+        split = pieces > 1
+        if stage == "likely":
+            domain = np.flatnonzero(likely_mask)
+        else:
+            around, whole = _around_minor_pieces(s_lab, comp_region, split, radius)
+            if stage == "band":
+                near = _near(ends[split[r_flat[ends]]], (h, w), _END_REACH_PX) | likely_mask
+                domain = np.flatnonzero(near & around)
+            else:
+                domain = np.flatnonzero(around)
+        domain = domain[split[r_flat[domain]] & free_flat[domain]]
+        s_lab_flat = s_lab.reshape(-1)
+        src = domain[s_flat[domain]]
+        src = src[keep[s_lab_flat[src]]]
+        cost = 1.0 - np.clip(prob_flat[domain].astype(np.float64), 0.0, 1.0) + 1e-3
+        for path in spanning_paths_cells(
+            (h, w), domain, src, s_lab_flat[src], cell_cost=cost, corner_cutting=True
+        ):
+            s_flat[path] = True
+        s_lab, comp_region, pieces, _ = _pieces(skel, r_flat, n_r)
+        if pieces.max(initial=0) <= 1 or (stage == "region" and whole):
+            break
+        keep = pieces[comp_region] > 1
+        keep[0] = False
     return skel
 
 
-def _pieces(skel: np.ndarray, r_lab: np.ndarray, n_r: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The skeleton's 8-connected pieces: (labels (H, W), free region of each label, pieces per region)."""
+def _around_minor_pieces(
+    s_lab: np.ndarray, comp_region: np.ndarray, split: np.ndarray, radius: int
+) -> tuple[np.ndarray, bool]:
+    """Mask bool (H, W) of the boxes, grown by ``radius``, around every piece of a split region but the
+    region's largest (the others only have to reach it), and whether it is the whole grid."""
+    h, w = s_lab.shape
+    if radius >= max(h, w):
+        return np.ones((h, w), dtype=bool), True
+    flat = s_lab.reshape(-1)
+    cells = np.flatnonzero(flat)
+    piece = flat[cells]
+    cells, piece = cells[split[comp_region[piece]]], piece[split[comp_region[piece]]]
+    mask = np.zeros((h, w), dtype=bool)
+    if cells.size == 0:
+        return mask, False
+    order = np.argsort(piece, kind="stable")
+    cells, piece = cells[order], piece[order]
+    starts = np.flatnonzero(np.r_[True, piece[1:] != piece[:-1]])
+    rows, cols = cells // w, cells % w
+    r_lo, r_hi = np.minimum.reduceat(rows, starts), np.maximum.reduceat(rows, starts)
+    c_lo, c_hi = np.minimum.reduceat(cols, starts), np.maximum.reduceat(cols, starts)
+    label = piece[starts]
+    size = np.diff(np.r_[starts, piece.size])
+    region = comp_region[label]
+    biggest = np.zeros(int(comp_region.max()) + 1, dtype=np.int64)
+    by_size = np.argsort(size, kind="stable")
+    biggest[region[by_size]] = label[by_size]  # the last write per region is its largest piece
+    for i in np.flatnonzero(biggest[region] != label).tolist():
+        mask[
+            max(int(r_lo[i]) - radius, 0) : int(r_hi[i]) + radius + 1,
+            max(int(c_lo[i]) - radius, 0) : int(c_hi[i]) + radius + 1,
+        ] = True
+    return mask, False
+
+
+def _pieces(
+    skel: np.ndarray, r_flat: np.ndarray, n_r: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The skeleton's 8-connected pieces: (labels (H, W), free region of each label, pieces per region,
+    cells per label)."""
     import cv2
 
     n_s, s_lab = cv2.connectedComponents(skel.view(np.uint8), connectivity=8)
+    cells = np.flatnonzero(skel.reshape(-1))
+    piece = s_lab.reshape(-1)[cells]
     comp_region = np.zeros(n_s, dtype=np.int64)
-    comp_region[s_lab.ravel()] = r_lab.ravel()
-    return s_lab, comp_region, np.bincount(comp_region[1:], minlength=n_r)
+    comp_region[piece] = r_flat[cells]
+    sizes = np.bincount(piece, minlength=n_s)
+    return s_lab, comp_region, np.bincount(comp_region[1:], minlength=n_r), sizes
 
 
-def _join_within(
-    skel: np.ndarray, labels: np.ndarray, keep: np.ndarray, prob: np.ndarray, mask: np.ndarray
-) -> None:
-    """:func:`_join_mst` on the bounding box of ``mask`` (paths stay inside ``mask``), in place."""
-    rows, cols = np.nonzero(mask)
-    box = (slice(rows.min(), rows.max() + 1), slice(cols.min(), cols.max() + 1))
-    sub = np.ascontiguousarray(skel[box])
-    _join_mst(sub, labels[box], keep, prob[box], mask[box])
-    skel[box] = sub
+def _loose_ends(skel: np.ndarray) -> np.ndarray:
+    """Flat indices of the skeleton cells with at most one 8-neighbour in the skeleton."""
+    import cv2
+
+    neighbours = cv2.filter2D(skel.view(np.uint8), cv2.CV_8U, np.ones((3, 3), np.float32), borderType=0)
+    return np.flatnonzero(skel.reshape(-1) & (neighbours.reshape(-1) <= 2))
 
 
-def _join_mst(
-    skel: np.ndarray, labels: np.ndarray, keep: np.ndarray, prob: np.ndarray, free: np.ndarray
-) -> None:
-    """Add the cheapest-path minimum spanning forest joining the pieces flagged in ``keep``.
+def _near(cells: np.ndarray, shape: tuple[int, int], reach: int) -> np.ndarray:
+    """Mask bool (H, W) of the cells within ``reach`` (chessboard) of the flat cells ``cells``."""
+    import cv2
 
-    One multi-source Dijkstra over the 8-connected free cells (scipy) gives each cell its nearest piece;
-    every grid edge between cells of different pieces is a candidate link (cost: both distances plus the
-    edge); Kruskal on the candidates picks the links, traced back through the predecessors.
-    """
-    from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import dijkstra
-
-    h, w = free.shape
-    cells = np.flatnonzero(free)  # graph node i is flat cell cells[i]: the graph has only mask cells
-    node_of = np.full(h * w, -1, dtype=np.int64)
-    node_of[cells] = np.arange(len(cells))
-    node_cost = 1.0 - np.clip(prob.ravel()[cells], 0.0, 1.0) + 1e-3
-    idx = node_of.reshape(h, w)
-    src, dst, wgt = [], [], []
-    for dr, dc, step in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, np.sqrt(2.0)), (1, -1, np.sqrt(2.0))):
-        r0, r1 = slice(0, h - dr), slice(dr, h)
-        c0, c1 = (slice(0, w - dc), slice(dc, w)) if dc >= 0 else (slice(-dc, w), slice(0, w + dc))
-        ok = free[r0, c0] & free[r1, c1]
-        a, b = idx[r0, c0][ok], idx[r1, c1][ok]
-        src.append(a)
-        dst.append(b)
-        wgt.append(step * 0.5 * (node_cost[a] + node_cost[b]))
-    a, b, wt = np.concatenate(src), np.concatenate(dst), np.concatenate(wgt)
-    graph = csr_matrix((wt, (a, b)), shape=(len(cells), len(cells)))
-    comp = labels.ravel()[cells]
-    starts = np.flatnonzero(keep[comp])
-    dist, pred, origin = dijkstra(
-        graph, directed=False, indices=starts, min_only=True, return_predecessors=True
-    )
-    origin = np.where(origin >= 0, origin, starts[0])  # unreached cells (-9999) are masked below
-    reach = np.isfinite(dist[a]) & np.isfinite(dist[b])
-    ca, cb = comp[origin[a]], comp[origin[b]]
-    cand = reach & (ca != cb)
-    ea, eb = a[cand], b[cand]
-    cost = dist[ea] + dist[eb] + wt[cand]
-    pa, pb = np.minimum(ca[cand], cb[cand]), np.maximum(ca[cand], cb[cand])
-    order = np.argsort(cost, kind="stable")
-    parent: dict[int, int] = {}
-
-    def find(c: int) -> int:
-        parent.setdefault(c, c)
-        while parent[c] != c:
-            parent[c] = parent[parent[c]]
-            c = parent[c]
-        return c
-
-    flat = skel.reshape(-1)
-    assert np.shares_memory(flat, skel), "skel must be C-contiguous"
-    for k in order:
-        ra, rb = find(int(pa[k])), find(int(pb[k]))
-        if ra == rb:
-            continue
-        parent[ra] = rb
-        for node in (int(ea[k]), int(eb[k])):
-            while node >= 0 and not flat[cells[node]]:
-                flat[cells[node]] = True
-                node = int(pred[node])
+    mask = np.zeros(shape, dtype=np.uint8)
+    mask.reshape(-1)[cells] = 1
+    side = 2 * reach + 1
+    return cv2.dilate(mask, np.ones((side, side), np.uint8)).view(bool)
