@@ -1,4 +1,4 @@
-# SkelNav: `make demo` runs the main job on the bundled default map, `make test` passes the tests.
+# SkelNav: `make demo` flies the whole mission on loopback on the bundled map, `make test` passes the tests.
 # Each target creates .venv/ and installs the pinned dependencies on first use.
 PY ?= python3.11
 VENV := .venv
@@ -33,7 +33,7 @@ test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow
 
 demo: $(STAMP)
-	$(BIN)/python -m companion demo --out out/demo
+	$(BIN)/python -m ground_tools demo --out out/demo
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_planning.py

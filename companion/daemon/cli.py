@@ -25,7 +25,7 @@ import numpy as np
 
 from companion.bridge.payloads import Goal
 from companion.cli_plan import parse_point
-from companion.daemon.config import DEFAULT_CONFIG, load_config
+from companion.daemon.config import DEFAULT_CONFIG, CompanionConfig, load_config
 from companion.daemon.daemon import Daemon
 from companion.daemon.planning import MissionShape, plan_mission
 from companion.errors import InputError
@@ -82,9 +82,33 @@ def parse_anchor(text: str) -> tuple[float, float, float]:
     return lat, lon, vals[2] if len(vals) == 3 else 0.0
 
 
+def _overrides(cfg: CompanionConfig, args: argparse.Namespace) -> CompanionConfig:
+    """The command line's --mavlink, --vehicle-id and Zenoh flags over the config file's."""
+    try:
+        if args.mavlink is not None:
+            cfg = replace(cfg, mavlink=replace(cfg.mavlink, url=args.mavlink))
+        if args.vehicle_id is not None:
+            cfg = replace(cfg, vehicle_id=args.vehicle_id)
+        z = cfg.zenoh
+        if args.zenoh_config is not None:
+            z = replace(z, config_file=args.zenoh_config)
+        if args.zenoh_connect is not None or args.zenoh_listen is not None:
+            z = replace(
+                z,
+                connect=tuple(args.zenoh_connect or ()),
+                listen=tuple(args.zenoh_listen or ()),
+                mode=args.zenoh_mode or z.mode,
+            )
+        elif args.zenoh_mode is not None:
+            z = replace(z, mode=args.zenoh_mode)
+        return replace(cfg, zenoh=z)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     _logging(args.log_level)
-    cfg = load_config(args.config)
+    cfg = _overrides(load_config(args.config), args)
     goal = parse_goal_args(args)
     once = bool(getattr(args, "once", False)) or args.command == "fly"
     if args.command == "fly" and goal is None and cfg.mission.goal is None:
@@ -166,6 +190,16 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         p.add_argument("--goal-geo", help="goal LAT,LON in degrees")
         if name == "run":
             p.add_argument("--once", action="store_true", help="exit after the first mission ends")
+        p.add_argument("--mavlink", help="pymavlink URL (replaces the config's [mavlink] url)")
+        p.add_argument("--vehicle-id", help="the id in the Zenoh keys (replaces the config's)")
+        p.add_argument("--zenoh-connect", action="append", metavar="ENDPOINT",
+                       help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable; replaces the "
+                       "config's endpoints)")  # fmt: skip
+        p.add_argument(
+            "--zenoh-listen", action="append", metavar="ENDPOINT", help="Zenoh endpoint to listen on"
+        )
+        p.add_argument("--zenoh-mode", choices=("peer", "client", "router"), help="Zenoh session mode")
+        p.add_argument("--zenoh-config", type=Path, metavar="FILE.json5", help="a Zenoh JSON5 config file")
         p.add_argument("--log-level", default="info", choices=("debug", "info", "warning", "error"))
         p.set_defaults(func=_cmd_run)
     p = sub.add_parser(
