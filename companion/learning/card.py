@@ -13,7 +13,9 @@ import platform
 from pathlib import Path
 from typing import Any
 
+from companion.maps.grid import PAPER_RESOLUTION_M
 from companion.skeleton.arch import get_arch
+from companion.skeleton.skelunet import DEFAULT_THRESHOLD
 
 __all__ = ["model_card_entry", "write_model_card", "machine_description"]
 
@@ -43,8 +45,9 @@ def model_card_entry(
         "architecture": repr(arch),
         "n_parameters": arch.n_parameters,
         "input": f"map float32 (N, {len(arch.inputs)}, H', W'): planes {', '.join(arch.inputs)} of the "
-        "obstacle-padded map (companion.skeleton.features); 0.125 m/cell",
-        "output": "prob float32 (N, 1, h, w): skeleton probability per cell; skeleton = prob >= 0.5",
+        f"obstacle-padded map (companion.skeleton.features); {PAPER_RESOLUTION_M} m/cell",
+        "output": "prob float32 (N, 1, h, w): skeleton probability per cell; "
+        f"skeleton = prob >= {DEFAULT_THRESHOLD}",
         "target": "scikit-image skeletonize(method='zhang') of the free space",
         "dataset": {
             "seed": dataset_meta.get("seed"),

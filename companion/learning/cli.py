@@ -231,7 +231,7 @@ def run_eval(args: argparse.Namespace) -> int:
         pairs_per_map=args.pairs_per_map,
         query_maps=args.query_maps,
         seed=args.seed,
-        thresholds=tuple(sorted({0.5, 0.99, float(args.threshold)})),
+        thresholds=tuple(sorted({*EvalOptions().thresholds, float(args.threshold)})),
     )
     runner = OnnxSkelUnet(_model_path(args.model))
     _, frees = load_map_folder(args.maps, args.glob)

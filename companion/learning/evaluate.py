@@ -29,9 +29,11 @@ from companion.maps.io import MAP_SUFFIXES, load_map
 from companion.maps.regions import sample_queries
 from companion.maps.resample import resample
 from companion.roadmap.build import build_roadmap
+from companion.roadmap.graph import DEFAULT_K
 from companion.roadmap.grid_astar import grid_astar
 from companion.skeleton.classic import zhang_suen
 from companion.skeleton.join import join_fragments
+from companion.skeleton.skelunet import DEFAULT_THRESHOLD
 
 __all__ = ["EvalOptions", "load_map_folder", "evaluate_maps", "format_report"]
 
@@ -42,12 +44,12 @@ class EvalOptions:
     ``pairs_per_map``: random start/goal pairs per map (0 = skip the query test); ``query_maps``: at
     most this many maps get queries (0 = all); ``seed`` seeds the pairs."""
 
-    thresholds: tuple[float, ...] = (0.5, 0.99)
-    threshold: float = 0.5
+    thresholds: tuple[float, ...] = (DEFAULT_THRESHOLD, 0.99)
+    threshold: float = DEFAULT_THRESHOLD
     pairs_per_map: int = 4
     query_maps: int = 250
     seed: int = 0
-    k: int = 6
+    k: int = DEFAULT_K
 
     def __post_init__(self) -> None:
         for t in (*self.thresholds, self.threshold):

@@ -13,10 +13,11 @@ import numpy as np
 
 from companion.errors import InputError
 
-__all__ = ["OccupancyGrid", "PAPER_RESOLUTION_M"]
+__all__ = ["OccupancyGrid", "PAPER_RESOLUTION_M", "PAPER_CELLS_PER_M"]
 
 #: The paper's (and the model's) scale: 8 cells per metre.
-PAPER_RESOLUTION_M = 0.125
+PAPER_CELLS_PER_M = 8  # the paper's map scale, and the SkelUnet models' working scale
+PAPER_RESOLUTION_M = 1.0 / PAPER_CELLS_PER_M  # 0.125 m per cell (exact in binary)
 
 
 @dataclass(frozen=True, eq=False)

@@ -22,6 +22,8 @@ from typing import Any
 import cv2
 import numpy as np
 
+from companion.maps.grid import PAPER_CELLS_PER_M
+
 __all__ = [
     "FEATURES",
     "CLIP_CELLS",
@@ -33,7 +35,7 @@ __all__ = [
 ]
 
 CLIP_CELLS = 32  # the largest distance a 64×64 training map can hold
-CELLS_PER_METRE = 8.0  # the paper's 0.125 m/cell: the distance planes are in metres
+CELLS_PER_METRE = float(PAPER_CELLS_PER_M)  # the paper's 0.125 m/cell: the distance planes are in metres
 FEATURES = ("obstacle", "free", "dist_l1", "dist_chessboard")
 
 

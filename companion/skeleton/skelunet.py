@@ -22,8 +22,15 @@ from companion.skeleton.features import wall_distance_cells
 from companion.skeleton.inference import load_runner
 from companion.skeleton.join import join_fragments
 
-__all__ = ["SkelUnetSkeletonizer", "MODELS_DIR", "DEFAULT_MODEL_PATH", "RANGE_FROM_MODEL"]
+__all__ = [
+    "SkelUnetSkeletonizer",
+    "MODELS_DIR",
+    "DEFAULT_MODEL_PATH",
+    "DEFAULT_THRESHOLD",
+    "RANGE_FROM_MODEL",
+]
 
+DEFAULT_THRESHOLD = 0.5  # skeleton cells: probability >= this (the paper's)
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 DEFAULT_MODEL_PATH = MODELS_DIR / "skelunet.onnx"
 
@@ -55,7 +62,7 @@ class SkelUnetSkeletonizer:
         self,
         model_path: Path | None = None,
         *,
-        threshold: float = 0.5,
+        threshold: float = DEFAULT_THRESHOLD,
         join: bool = True,
         max_wall_distance_cells: int | str | None = RANGE_FROM_MODEL,
     ) -> None:
