@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
@@ -192,6 +193,7 @@ def spanning_paths(
     *,
     cell_cost: np.ndarray | None = None,
     corner_cutting: bool = False,
+    links: Literal["tree", "nearest", "cheapest"] = "tree",
 ) -> list[np.ndarray]:
     """Cheapest paths that join the source groups into one tree (a minimum spanning tree of cheapest links).
 
@@ -222,7 +224,7 @@ def spanning_paths(
     cost = None if cell_cost is None else cell_cost[box]
     g = grid_graph(ok[box], cell_cost=cost, corner_cutting=corner_cutting)
     bw = g.shape[1]
-    paths = _spanning(g, (src_rc[:, 0] - r0) * bw + (src_rc[:, 1] - c0), groups)
+    paths = _spanning(g, (src_rc[:, 0] - r0) * bw + (src_rc[:, 1] - c0), groups, links=links)
     return [np.stack([f // bw + r0, f % bw + c0], axis=1) for f in paths]
 
 
@@ -244,7 +246,13 @@ def spanning_paths_cells(
     return _spanning(g, np.asarray(sources, dtype=np.int64), groups)
 
 
-def _spanning(g: GridGraph, sources: np.ndarray, groups: np.ndarray) -> list[np.ndarray]:
+def _spanning(
+    g: GridGraph,
+    sources: np.ndarray,
+    groups: np.ndarray,
+    *,
+    links: Literal["tree", "nearest", "cheapest"] = "tree",
+) -> list[np.ndarray]:
     """The kernel: one multi-source Dijkstra, the cheapest contact per pair of groups, their MST, traced.
     Sources and returned paths are flat cell indices of ``g``'s grid.
 
@@ -298,9 +306,23 @@ def _spanning(g: GridGraph, sources: np.ndarray, groups: np.ndarray) -> list[np.
     hi = np.maximum(ou[k_all], ov[k_all]) - n_f
     # The cheapest contact of every pair of groups (first after sorting by pair, then cost).
     best = _first_per_key(lo * n_g + hi, cost)
-    pair_graph = coo_matrix((cost[best], (lo[best], hi[best])), shape=(n_g, n_g)).tocsr()
-    tree = minimum_spanning_tree(pair_graph).tocoo()
-    chosen = set(zip(tree.row.tolist(), tree.col.tolist(), strict=True))
+    if links != "tree":
+        # Borůvka's round: each group's cheapest contact (all of them belong to the MST), ties by pair;
+        # or only the cheapest contact of all.
+        by_cost = best[np.lexsort((hi[best], lo[best], cost[best]))]
+        seen: set[int] = set()
+        chosen = set()
+        for k in by_cost.tolist():
+            a_g, b_g = int(lo[k]), int(hi[k])
+            if a_g not in seen or b_g not in seen:
+                chosen.add((a_g, b_g))
+            seen.update((a_g, b_g))
+            if links == "cheapest":
+                break
+    else:
+        pair_graph = coo_matrix((cost[best], (lo[best], hi[best])), shape=(n_g, n_g)).tocsr()
+        tree = minimum_spanning_tree(pair_graph).tocoo()
+        chosen = set(zip(tree.row.tolist(), tree.col.tolist(), strict=True))
 
     def side(end: int, end_orig: int) -> list[int]:
         """Original nodes from a contact's end back to the source its search started from."""

@@ -27,6 +27,9 @@ _CANDIDATES_PER_VERTEX = 8
 # Grid bridges are first searched within this many cells of the components to be joined (doubled until
 # they are joined): a bridge is short next to the region it crosses.
 _BRIDGE_RADIUS_PX = 32
+# Up to this many components, a round adds only the cheapest link of all (greedy, so the next round's
+# links may end on its cells); more, each component's cheapest link (Borůvka: few rounds).
+_ONE_LINK_MAX_COMPONENTS = 32
 
 
 def repair_roadmap(
@@ -99,9 +102,11 @@ def repair_roadmap(
             if uf.union(a, b):
                 new_edges.append((min(a, b), max(a, b)))
                 report["straight_bridges"] += 1
-        # What straight segments could not join: grid paths, one multi-source pass over the region (a
-        # minimum spanning tree of the cheapest contacts between the components' fronts).
-        roots = np.array([uf.find(i) for i in idx.tolist()], dtype=np.int64)
+        # What straight segments could not join: grid paths, in rounds of one multi-source pass over the
+        # region each (every component's cheapest link to another, Borůvka's rounds; a later round also
+        # starts from the cells of the earlier rounds' bridges).
+        region_ids = idx.tolist()
+        roots = np.array([uf.find(i) for i in region_ids], dtype=np.int64)
         if np.all(roots == roots[0]):
             continue
         box = boxes[region - 1]
@@ -112,7 +117,11 @@ def repair_roadmap(
         while True:
             passable, whole = _bridge_domain(in_region, local, roots, radius)
             inside = passable[local[:, 0], local[:, 1]]
-            for path in spanning_paths(passable, local[inside], roots[inside]):
+            many = np.unique(roots[inside]).size > _ONE_LINK_MAX_COMPONENTS
+            paths = spanning_paths(
+                passable, local[inside], roots[inside], links="nearest" if many else "cheapest"
+            )
+            for path in paths:
                 cells = path + (rs, cs)
                 ids = vertex_at[cells[:, 0], cells[:, 1]]
                 new = ids < 0  # the ends are vertices; inner cells may be earlier bridges' cells
@@ -121,15 +130,18 @@ def repair_roadmap(
                 vertex_at[cells[new, 0], cells[new, 1]] = ids[new]
                 added.append(cells[new])
                 uf.parent.extend(ids[new].tolist())
+                region_ids.extend(ids[new].tolist())
+                local = np.concatenate([local, path[new]])
                 report["grid_bridge_vertices"] += int(new.sum())
                 for a, b in zip(ids[:-1].tolist(), ids[1:].tolist(), strict=True):
                     new_edges.append((min(a, b), max(a, b)))
                     uf.union(a, b)
                 report["grid_bridges"] += 1
-            roots = np.array([uf.find(i) for i in idx.tolist()], dtype=np.int64)
-            if whole or np.all(roots == roots[0]):
+            roots = np.array([uf.find(i) for i in region_ids], dtype=np.int64)
+            if np.all(roots == roots[0]) or (whole and not paths):
                 break
-            radius *= 2
+            if not paths:
+                radius *= 2
     all_edges = np.concatenate([e_arr, np.asarray(new_edges, dtype=np.int64).reshape(-1, 2)])
     v_all = np.concatenate([v_arr, *added]) if added else v_arr
     return v_all, np.unique(all_edges, axis=0), report
