@@ -9,7 +9,8 @@ It subscribes to ``skelnav/**`` and writes, with foxglove-sdk's MCAP writer:
   ``/tf`` and ``foxglove.LocationFix``).
 
 At start it also asks ``skelnav/*/map`` and ``skelnav/*/plan`` with a Zenoh ``get`` (the daemon answers
-from a queryable), so a recorder that joins late still has them. Zenoh callbacks only put ``(receive time,
+from a queryable), and asks ``skelnav/<v>/map`` and ``.../plan`` again when vehicle ``<v>`` is first heard
+(a daemon reached only after the start), so a recorder that joins late still has them. Zenoh callbacks only put ``(receive time,
 key, bytes)`` on a queue; one writer thread writes. It stops on Ctrl-C, SIGTERM or ``--duration``, writes
 what it received and closes the file; a one-line summary goes to stderr. ``--foxglove-ws [PORT]`` also serves
 the same channels live (see :mod:`ground_tools.foxglove_ws`).
@@ -26,12 +27,20 @@ import sys
 import threading
 import time
 from collections import Counter
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from companion.bridge.payloads import ALL_VEHICLES, PayloadError, decode
+from companion.bridge.payloads import (
+    ALL_VEHICLES,
+    MAP_SCHEMA,
+    PLAN_SCHEMA,
+    PayloadError,
+    decode,
+    keys,
+    vehicle_id_of,
+)
 from ground_tools.foxglove import SCHEMAS, FgMessage, FoxgloveConverter
 from ground_tools.foxglove_ws import DEFAULT_PORT, FoxgloveWsError, LiveServer, start_live_server
 from ground_tools.zenoh_session import (
@@ -127,8 +136,10 @@ class RecordSummary:
 class _Writer:
     """Owns the foxglove-sdk channels; runs on the one writer thread."""
 
-    def __init__(self, context: Any) -> None:
+    def __init__(self, context: Any, ask: Callable[[str], None] | None = None) -> None:
         self._ctx = context
+        self._ask = ask
+        self._vehicles: set[str] = set()
         self._channels: dict[str, Any] = {}
         self._converter = FoxgloveConverter()
         self.raw_counts: Counter[str] = Counter()
@@ -168,6 +179,11 @@ class _Writer:
         raw_schema = {"title": name, "type": "object" if isinstance(obj, dict) else "array"}
         self._channel(key, name, raw_schema).log(data, log_time=t_ns)
         self.raw_counts[key] += 1
+        vid = vehicle_id_of(key)
+        if vid is not None and vid not in self._vehicles:
+            self._vehicles.add(vid)
+            if self._ask is not None and name not in (MAP_SCHEMA, PLAN_SCHEMA):
+                self._ask(vid)  # a vehicle first heard after the start-up get: ask for its map and plan
         try:
             payload = decode(data)
             self._emit(self._converter.convert(payload, t_ns), t_ns)
@@ -234,10 +250,7 @@ def run(opts: RecordOptions, *, stop: threading.Event | None = None, ready: Any 
             raise RecordError(f"cannot write {out}: {exc}") from None
         try:
             q: queue.Queue = queue.Queue()
-            writer = _Writer(ctx)
-            failures: list[BaseException] = []
-            thread = threading.Thread(target=_writer_loop, args=(q, writer, failures), name="mcap-writer")
-            thread.start()
+            stopping = threading.Event()
 
             def on_sample(sample: Any) -> None:  # Zenoh's thread: hand over, nothing else
                 q.put((time.time_ns(), str(sample.key_expr), sample.payload.to_bytes()))
@@ -245,6 +258,17 @@ def run(opts: RecordOptions, *, stop: threading.Event | None = None, ready: Any 
             def on_reply(reply: Any) -> None:
                 if reply.ok is not None:
                     on_sample(reply.ok)
+
+            def ask(vehicle_id: str) -> None:  # the writer thread, for a vehicle heard for the first time
+                if not stopping.is_set():
+                    k = keys(vehicle_id)
+                    for sel in (k.map, k.plan):
+                        session.get(sel, on_reply, timeout=opts.query_timeout_s)
+
+            writer = _Writer(ctx, ask=ask)
+            failures: list[BaseException] = []
+            thread = threading.Thread(target=_writer_loop, args=(q, writer, failures), name="mcap-writer")
+            thread.start()
 
             sub = session.declare_subscriber(opts.key_expr, on_sample)
             try:
@@ -258,6 +282,7 @@ def run(opts: RecordOptions, *, stop: threading.Event | None = None, ready: Any 
                     if time.monotonic() >= deadline:
                         break
             finally:
+                stopping.set()
                 sub.undeclare()  # no callback runs after this: the queue holds everything received
                 q.put(_STOP)
                 thread.join()

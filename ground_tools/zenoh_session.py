@@ -4,6 +4,8 @@ The session is a ``peer`` (default) or a ``client``. It listens on and connects 
 (``--zenoh-listen``, ``--zenoh-connect``, both repeatable, ``<protocol>/<address>`` such as
 ``tcp/127.0.0.1:7447``) on top of the JSON5 file's settings when ``--zenoh-config`` names one. Multicast
 scouting is off unless the JSON5 file turns it on, so a tool only talks to the peers it was told about.
+Unreached ``connect`` endpoints are retried every 0.2 s growing to 1 s (unless the file sets
+``connect/retry``), so a tool started before the daemon picks it up within about a second.
 
 Example::
 
@@ -36,6 +38,8 @@ __all__ = [
 Mode = Literal["peer", "client"]
 _MODES = ("peer", "client")
 # <protocol>/<address>[?<metadata>][#<config>], as Zenoh writes it; the address is checked by Zenoh itself.
+#: Connect retries (Zenoh's default grows to 4 s): a tool started before its daemon reaches it within ~1 s.
+_CONNECT_RETRY = "{period_init_ms: 200, period_max_ms: 1000, period_increase_factor: 2}"
 _ENDPOINT = re.compile(r"^[a-z][a-z0-9+.-]*/[^/?#\s][^\s]*$")
 
 
@@ -156,6 +160,8 @@ def build_config(opts: ZenohOptions) -> zenoh.Config:
             conf.insert_json5("connect/endpoints", json.dumps(list(opts.connect)))
         if conf.get_json("scouting/multicast/enabled") == "null":  # not set by the file: off
             conf.insert_json5("scouting/multicast/enabled", "false")
+        if conf.get_json("connect/retry") == "null":  # not set by the file: retry soon (a daemon starting)
+            conf.insert_json5("connect/retry", _CONNECT_RETRY)
     except Exception as exc:
         raise ZenohSessionError(f"bad Zenoh endpoint or setting: {_one_line(exc)}") from None
     return conf

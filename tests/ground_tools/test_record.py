@@ -20,6 +20,7 @@ from tests.ground_tools.zenoh_support import (
     map_payload,
     open_peer,
     plan_payload,
+    pose_payload,
     start_tool,
     test_map,
     wait_matching,
@@ -137,6 +138,43 @@ def test_a_late_recorder_gets_map_and_plan_from_the_queryable(tmp_path) -> None:
     (plan,) = [json.loads(m[5]) for m in msgs if m[0] == k.plan]
     assert plan["plan_id"] == 7
     assert "recorded 2 samples" in tool.lines[-1]
+
+
+def test_a_daemon_reached_after_the_start_is_asked_when_first_heard(tmp_path) -> None:
+    """The recorder connects to an endpoint where nobody listens yet, so its start-up get finds nothing; the
+    daemon comes up later and only publishes poses: the recorder asks that vehicle's map and plan itself."""
+    port = free_tcp_port()
+    out = tmp_path / "later.mcap"
+    tool = start_tool("record", "--zenoh-connect", f"tcp/127.0.0.1:{port}", "--out", str(out))
+    daemon = None
+    k = keys("later1")
+    try:
+        tool.wait_line("recording")
+        time.sleep(0.3)  # the start-up get has nobody to ask
+        daemon = open_peer(listen=(f"tcp/127.0.0.1:{port}",))
+        answers = {k.map: map_payload("later1"), k.plan: plan_payload("later1", plan_id=3)}
+
+        def reply(query) -> None:
+            for key, data in answers.items():
+                if zenoh.KeyExpr(key).intersects(query.key_expr):
+                    query.reply(key, data)
+
+        qabl = daemon.declare_queryable("skelnav/later1/**", reply)
+        pub = daemon.declare_publisher(k.pose)
+        wait_matching(pub, 20)
+        for i in range(10):
+            pub.put(pose_payload("later1", (5.0 + i, 12.0), 2.0, i * 0.1))
+            time.sleep(0.05)
+        time.sleep(1.0)  # the get's answers
+        tool.signal()
+        assert tool.wait(30) == 0, tool.lines
+        qabl.undeclare()
+    finally:
+        tool.stop()
+        if daemon is not None:
+            daemon.close()
+    got = Counter(t for t, *_ in read_mcap(out))
+    assert got[k.pose] == 10 and got[k.map] == 1 and got[k.plan] == 1 and got["/skelnav/later1/map_grid"] == 1
 
 
 @pytest.mark.parametrize(
