@@ -10,10 +10,10 @@ It subscribes to ``skelnav/**`` and writes, with foxglove-sdk's MCAP writer:
 
 At start it also asks ``skelnav/*/map`` and ``skelnav/*/plan`` with a Zenoh ``get`` (the daemon answers
 from a queryable), and asks ``skelnav/<v>/map`` and ``.../plan`` again when vehicle ``<v>`` is first heard
-(a daemon reached only after the start), so a recorder that joins late still has them. Zenoh callbacks only put ``(receive time,
-key, bytes)`` on a queue; one writer thread writes. It stops on Ctrl-C, SIGTERM or ``--duration``, writes
-what it received and closes the file; a one-line summary goes to stderr. ``--foxglove-ws [PORT]`` also serves
-the same channels live (see :mod:`ground_tools.foxglove_ws`).
+(a daemon reached only after the start), so a recorder that joins late still has them. Zenoh callbacks
+only put ``(receive time, key, bytes)`` on a queue; one writer thread writes. It stops on Ctrl-C, SIGTERM
+or ``--duration``, writes what it received and closes the file; a one-line summary goes to stderr.
+``--foxglove-ws [PORT]`` also serves the same channels live (see :mod:`ground_tools.foxglove_ws`).
 """
 
 from __future__ import annotations
