@@ -157,6 +157,9 @@ class MavLink:
         self._was_connected = False
         self.reconnects = 0
         self._listeners: list[Callable[[Any], None]] = []
+        self._signing = signing_key is not None
+        self.signature_rejects = 0  # packets our key refused (signed with another key, or unsigned)
+        self.signed_seen = False  # a vehicle message came signed (seen even without a key of our own)
         try:
             self.conn = mavutil.mavlink_connection(
                 url,
@@ -204,6 +207,8 @@ class MavLink:
     def _dispatch(self, msg: Any) -> None:
         t = msg.get_type()
         if t == "BAD_DATA":
+            if "signature" in str(getattr(msg, "reason", "")).lower():
+                self.signature_rejects += 1
             return
         src = msg.get_srcSystem()
         if t == "HEARTBEAT":
@@ -223,6 +228,8 @@ class MavLink:
         if self.target_system is None or src != self.target_system:
             return
         msg._rx_wall_s = time.time()  # when it arrived, for the bridge's latency figure
+        if not self.signed_seen and _is_signed(msg):
+            self.signed_seen = True
         self._latest[t] = msg
         with self._subs_lock:
             subs = list(self._subs)
@@ -290,7 +297,9 @@ class MavLink:
             if hb is not None and self.target_system is not None:
                 return HeartbeatInfo(self.target_system, self.target_component, hb.autopilot, hb.type)
             time.sleep(0.01)
-        raise LinkError(f"no heartbeat from an autopilot on {self.url} within {timeout_s:g} s")
+        raise LinkError(
+            f"no heartbeat from an autopilot on {self.url} within {timeout_s:g} s{self.signing_hint()}"
+        )
 
     def wait_message(
         self,
@@ -344,7 +353,20 @@ class MavLink:
                             int(ack.result),
                         )
                     return
-        raise CommandError(f"{_cmd_name(command)}: no COMMAND_ACK after {retries + 1} tries", None)
+        raise CommandError(
+            f"{_cmd_name(command)}: no COMMAND_ACK after {retries + 1} tries{self.signing_hint()}", None
+        )
+
+    def signing_hint(self) -> str:
+        """Why a silent vehicle may be a signing mismatch ('' when nothing points to one)."""
+        if self._signing and self.signature_rejects:
+            return (
+                f" ({self.signature_rejects} packets refused for their signature: does the vehicle sign "
+                "with another key, or not at all?)"
+            )
+        if not self._signing and self.signed_seen:
+            return " (the vehicle signs its packets and may refuse unsigned ones: no signing key was given)"
+        return ""
 
     def set_message_interval(self, msg_id: int, rate_hz: float) -> None:
         self.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), 1e6 / rate_hz)
@@ -366,6 +388,12 @@ class MavLink:
             t.join(timeout=2.0)
         with self._lock, contextlib.suppress(Exception):
             self.conn.close()
+
+
+def _is_signed(msg: Any) -> bool:
+    """A MAVLink 2 packet with the signed flag (incompat_flags bit 0), whether or not it was checked."""
+    buf = msg.get_msgbuf()
+    return len(buf) > 2 and buf[0] == 0xFD and bool(buf[2] & 0x01)
 
 
 def _cmd_name(command: int) -> str:
