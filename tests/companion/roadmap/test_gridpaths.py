@@ -1,0 +1,207 @@
+"""The grid-path kernel: hand-built graphs, and every search against a brute-force Dijkstra on the grid."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.cluster.hierarchy import DisjointSet
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
+
+from companion.roadmap.gridpaths import (
+    cells_graph,
+    grid_graph,
+    nearest_path,
+    shortest_path,
+    spanning_paths,
+    spanning_paths_cells,
+)
+
+SQRT2 = math.sqrt(2.0)
+
+
+def grid(*rows: str) -> np.ndarray:
+    """'.' free, '#' blocked."""
+    return np.array([[ch == "." for ch in row] for row in rows], dtype=bool)
+
+
+def brute_graph(free: np.ndarray, *, corner_cutting: bool = False, cost: np.ndarray | None = None):
+    """The 8-connected step graph over all H*W cells, edge by edge in plain Python (the reference)."""
+    h, w = free.shape
+    a, b, wt = [], [], []
+    for r in range(h):
+        for c in range(w):
+            if not free[r, c]:
+                continue
+            for dr, dc in ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)):
+                rr, cc = r + dr, c + dc
+                if not (0 <= rr < h and 0 <= cc < w) or not free[rr, cc]:
+                    continue
+                if dr and dc and not corner_cutting and not (free[r + dr, c] and free[r, c + dc]):
+                    continue
+                step = SQRT2 if dr and dc else 1.0
+                a.append(r * w + c)
+                b.append(rr * w + cc)
+                wt.append(step if cost is None else step * 0.5 * (cost[r, c] + cost[rr, cc]))
+    return coo_matrix((wt, (a, b)), shape=(h * w, h * w)).tocsr()
+
+
+def assert_steps_valid(free: np.ndarray, path: np.ndarray, *, corner_cutting: bool = False) -> None:
+    assert free[path[:, 0], path[:, 1]].all(), "a path cell is blocked"
+    steps = np.diff(path, axis=0)
+    assert (np.abs(steps).max(axis=1) == 1).all(), "consecutive cells must be distinct 8-neighbours"
+    if not corner_cutting:
+        for (r, c), (dr, dc) in zip(path[:-1], steps, strict=True):
+            if dr and dc:
+                assert free[r + dr, c] and free[r, c + dc], f"corner cut at {(r, c)}"
+
+
+def path_cost(path: np.ndarray, cost: np.ndarray | None = None) -> float:
+    steps = np.hypot(*np.diff(path, axis=0).T.astype(float))
+    if cost is None:
+        return float(steps.sum())
+    c = cost[path[:, 0], path[:, 1]]
+    return float((steps * 0.5 * (c[:-1] + c[1:])).sum())
+
+
+def random_grid(rng: np.random.Generator, h: int, w: int, p_free: float) -> np.ndarray:
+    return rng.random((h, w)) < p_free
+
+
+def test_no_corner_cutting_edge_in_the_graph() -> None:
+    free = grid(".#", "#.")
+    assert grid_graph(free).csr.nnz == 0  # the only diagonal squeezes between two blocked cells
+    assert grid_graph(free, corner_cutting=True).csr.nnz == 1
+    free = grid("..", "..")
+    g = grid_graph(free)
+    assert g.csr.nnz == 6  # 4 sides + 2 diagonals, each once
+    assert sorted(g.weight.tolist()) == pytest.approx([1, 1, 1, 1, SQRT2, SQRT2])
+
+
+@pytest.mark.parametrize("corner_cutting", [False, True])
+def test_dense_and_sparse_graphs_agree(corner_cutting: bool) -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        free = random_grid(rng, 13, 17, 0.7)
+        cost = rng.random(free.shape) + 0.1
+        dense = grid_graph(free, cell_cost=cost, corner_cutting=corner_cutting)
+        cells = np.flatnonzero(free)
+        sparse = cells_graph(free.shape, cells, cell_cost=cost.ravel()[cells], corner_cutting=corner_cutting)
+        assert (dense.csr != sparse.csr).nnz == 0
+        # and both are the brute-force graph (made symmetric, indexed by cell)
+        ref = brute_graph(free, corner_cutting=corner_cutting, cost=cost)[cells][:, cells]
+        sym = dense.csr + dense.csr.T
+        assert abs(sym - ref).max() < 1e-12
+
+
+def test_shortest_path_hand_computed() -> None:
+    # a wall with a gap at the bottom: down 3, right 2 (no diagonal past the wall's end), then 1 + sqrt2
+    free = grid(".#..", ".#..", ".#..", "....")
+    path = shortest_path(free, (0, 0), (0, 3))
+    assert path_cost(path) == pytest.approx(7 + SQRT2)
+    assert_steps_valid(free, path)
+    assert shortest_path(grid(".#", "#."), (0, 0), (1, 1)) is None  # a diagonal pinch is no way through
+    assert shortest_path(free, (1, 0), (1, 0)).tolist() == [[1, 0]]
+
+
+def test_shortest_path_is_optimal_on_random_grids() -> None:
+    rng = np.random.default_rng(11)
+    for trial in range(60):
+        h, w = int(rng.integers(5, 40)), int(rng.integers(5, 40))
+        free = random_grid(rng, h, w, 0.65 if trial % 2 else 0.8)
+        cells = np.argwhere(free)
+        if len(cells) < 2:
+            continue
+        s, t = (tuple(int(v) for v in cells[i]) for i in rng.integers(0, len(cells), 2))
+        ref = dijkstra(brute_graph(free), indices=s[0] * w + s[1])[t[0] * w + t[1]]
+        path = shortest_path(free, s, t)
+        if not np.isfinite(ref):
+            assert path is None
+            continue
+        assert tuple(path[0]) == s and tuple(path[-1]) == t
+        assert_steps_valid(free, path)
+        assert path_cost(path) == pytest.approx(ref, abs=1e-9)
+
+
+def test_nearest_path_reaches_the_nearest_target_by_path() -> None:
+    rng = np.random.default_rng(12)
+    for _ in range(40):
+        free = random_grid(rng, 30, 30, 0.75)
+        cells = np.argwhere(free)
+        src = tuple(int(v) for v in cells[rng.integers(len(cells))])
+        targets = cells[rng.choice(len(cells), size=5, replace=False)]
+        dist = dijkstra(brute_graph(free), indices=src[0] * 30 + src[1])[targets[:, 0] * 30 + targets[:, 1]]
+        found = nearest_path(free, src, targets)
+        if not np.isfinite(dist).any():
+            assert found is None
+            continue
+        path, k = found
+        assert tuple(path[0]) == src and tuple(path[-1]) == tuple(targets[k])
+        assert_steps_valid(free, path)
+        assert path_cost(path) == pytest.approx(dist.min(), abs=1e-9)
+
+
+def _mst_of_group_distances(free: np.ndarray, sources: np.ndarray, groups: np.ndarray, **kw) -> float:
+    """Weight of the minimum spanning forest of the groups under their exact path distances (reference)."""
+    w = free.shape[1]
+    graph = brute_graph(free, **kw)
+    flat = sources[:, 0] * w + sources[:, 1]
+    gid = np.unique(groups)
+    d = np.full((gid.size, gid.size), np.inf)
+    for i, g in enumerate(gid):
+        dist = dijkstra(graph, indices=flat[groups == g], min_only=True)
+        for j, h in enumerate(gid):
+            d[i, j] = dist[flat[groups == h]].min()
+    d[~np.isfinite(d)] = 0.0  # no edge
+    return float(minimum_spanning_tree(np.triu(d, 1)).sum())
+
+
+@pytest.mark.parametrize("weighted", [False, True])
+def test_spanning_paths_weigh_the_minimum_spanning_tree(weighted: bool) -> None:
+    """The links are the MST of the groups' exact distances (Mehlhorn: it runs along Voronoi contacts)."""
+    rng = np.random.default_rng(13 + weighted)
+    for _ in range(30):
+        free = random_grid(rng, 24, 28, 0.8)
+        cells = np.argwhere(free)
+        pick = cells[rng.choice(len(cells), size=12, replace=False)]
+        groups = rng.integers(0, 5, size=12)
+        cost = rng.random(free.shape) + 0.05 if weighted else None
+        paths = spanning_paths(free, pick, groups, cell_cost=cost)
+        total = sum(path_cost(p, cost) for p in paths)
+        assert total == pytest.approx(_mst_of_group_distances(free, pick, groups, cost=cost), abs=1e-9)
+        member = {tuple(c): g for c, g in zip(pick.tolist(), groups.tolist(), strict=True)}
+        joined = DisjointSet(set(groups.tolist()))
+        for p in paths:
+            assert_steps_valid(free, p)
+            a, b = member[tuple(p[0])], member[tuple(p[-1])]  # each link runs from one group to another
+            assert joined.merge(a, b)  # never a link inside one already joined set
+            inner = {tuple(c) for c in p[1:-1].tolist()}
+            assert not inner & set(member)  # a link stops at the first source it meets
+
+
+def test_spanning_paths_cells_with_corner_cutting() -> None:
+    free = grid("..###", "..###", "##...", "##...")  # two blocks that touch only at a diagonal pinch
+    w = free.shape[1]
+    sources = np.array([0 * w + 0, 3 * w + 4])
+    groups = np.array([1, 2])
+    cells = np.flatnonzero(free)
+    assert spanning_paths_cells(free.shape, cells, sources, groups) == []
+    paths = spanning_paths_cells(free.shape, cells, sources, groups, corner_cutting=True)
+    assert len(paths) == 1
+    rc = np.stack([paths[0] // w, paths[0] % w], axis=1)
+    assert_steps_valid(free, rc, corner_cutting=True)
+    assert tuple(rc[0]) == (0, 0) and tuple(rc[-1]) == (3, 4)
+    assert path_cost(rc) == pytest.approx(3 * SQRT2 + 1)  # (0,0) (1,1) (2,2) (3,3) (3,4)
+
+
+def test_links_nearest_and_cheapest() -> None:
+    free = np.ones((3, 30), dtype=bool)
+    src = np.array([[1, 0], [1, 4], [1, 20], [1, 29]])
+    groups = np.array([0, 1, 2, 3])
+    cheapest = spanning_paths(free, src, groups, links="cheapest")
+    assert len(cheapest) == 1 and path_cost(cheapest[0]) == pytest.approx(4.0)
+    nearest = spanning_paths(free, src, groups, links="nearest")
+    assert sorted(path_cost(p) for p in nearest) == pytest.approx([4.0, 9.0])  # 0-1 and 2-3, not 1-2
+    assert sorted(path_cost(p) for p in spanning_paths(free, src, groups)) == pytest.approx([4.0, 9.0, 16.0])
