@@ -27,6 +27,7 @@ if TYPE_CHECKING:  # the zenoh import is deferred: `--help` should not load the 
     import zenoh
 
 __all__ = [
+    "DEFAULT_CONNECT",
     "ZenohOptions",
     "ZenohSessionError",
     "add_zenoh_arguments",
@@ -38,6 +39,8 @@ __all__ = [
 Mode = Literal["peer", "client"]
 _MODES = ("peer", "client")
 # <protocol>/<address>[?<metadata>][#<config>], as Zenoh writes it; the address is checked by Zenoh itself.
+#: Where a tool connects when given no endpoint and no config file: the bundled daemon config's listener.
+DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
 #: Connect retries (Zenoh's default grows to 4 s): a tool started before its daemon reaches it within ~1 s.
 _CONNECT_RETRY = "{period_init_ms: 200, period_max_ms: 1000, period_increase_factor: 2}"
 _ENDPOINT = re.compile(r"^[a-z][a-z0-9+.-]*/[^/?#\s][^\s]*$")
@@ -101,7 +104,8 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="ENDPOINT",
-        help="connect to this endpoint, e.g. tcp/127.0.0.1:7447 (repeatable)",
+        help="connect to this endpoint (repeatable; default tcp/127.0.0.1:7447, the bundled daemon's, "
+        "when no endpoint or config file is given)",
     )
     g.add_argument(
         "--zenoh-listen",
@@ -126,9 +130,14 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def options_from_args(ns: argparse.Namespace) -> ZenohOptions:
-    """The :class:`ZenohOptions` from parsed ``add_zenoh_arguments`` flags; ZenohSessionError on bad ones."""
+    """The :class:`ZenohOptions` from parsed ``add_zenoh_arguments`` flags; ZenohSessionError on bad ones.
+
+    With no endpoint and no config file at all, the session connects to :data:`DEFAULT_CONNECT` (where the
+    bundled daemon config listens): with multicast scouting off it would otherwise find nobody.
+    """
+    nothing = not ns.zenoh_connect and not ns.zenoh_listen and ns.zenoh_config is None
     return ZenohOptions(
-        connect=tuple(ns.zenoh_connect),
+        connect=(DEFAULT_CONNECT,) if nothing else tuple(ns.zenoh_connect),
         listen=tuple(ns.zenoh_listen),
         config_file=ns.zenoh_config,
         mode=ns.zenoh_mode,

@@ -183,7 +183,7 @@ def test_a_daemon_reached_after_the_start_is_asked_when_first_heard(tmp_path) ->
         (["--zenoh-connect", "127.0.0.1:7447"], "bad Zenoh endpoint '127.0.0.1:7447'"),
         (["--zenoh-listen", "tcp/"], "bad Zenoh endpoint"),
         (["--zenoh-connect", "tcp/not a host:1"], "bad Zenoh endpoint"),
-        (["--zenoh-mode", "client"], "needs a --zenoh-connect"),
+        (["--zenoh-mode", "client", "--zenoh-listen", "tcp/127.0.0.1:1"], "needs a --zenoh-connect"),
         (["--zenoh-config", "/nonexistent/z.json5"], "config file not found"),
         (["--duration", "-1"], "--duration"),
         (["--foxglove-ws", "70000"], "--foxglove-ws"),

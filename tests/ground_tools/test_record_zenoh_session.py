@@ -34,6 +34,20 @@ def test_defaults_peer_and_multicast_scouting_off() -> None:
     assert json.loads(conf.get_json("listen/endpoints")) == ["tcp/127.0.0.1:7448"]
 
 
+def test_command_line_defaults_to_the_bundled_daemon_endpoint() -> None:
+    import argparse
+
+    from ground_tools.zenoh_session import DEFAULT_CONNECT, add_zenoh_arguments, options_from_args
+
+    parser = argparse.ArgumentParser()
+    add_zenoh_arguments(parser)
+    assert options_from_args(parser.parse_args([])).connect == (DEFAULT_CONNECT,) == ("tcp/127.0.0.1:7447",)
+    given = options_from_args(parser.parse_args(["--zenoh-listen", "tcp/127.0.0.1:9"]))
+    assert given.connect == () and given.listen == ("tcp/127.0.0.1:9",)
+    both = parser.parse_args(["--zenoh-connect", "tcp/127.0.0.1:1", "--zenoh-connect", "tcp/127.0.0.1:2"])
+    assert options_from_args(both).connect == ("tcp/127.0.0.1:1", "tcp/127.0.0.1:2")
+
+
 def test_json5_file_is_the_base_and_its_scouting_choice_is_kept(tmp_path) -> None:
     port = free_tcp_port()
     f = tmp_path / "z.json5"
