@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 from skimage.morphology import skeletonize
 
+from companion.cli_args import add_arguments, from_args
 from companion.errors import InputError
 from companion.learning.card import model_card_entry, write_model_card
 from companion.learning.config import load_config
@@ -98,25 +99,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "indoor dataset, '*/*.yaml' for ROS maps, '*.map' for MovingAI grids",
     )
     ev.add_argument("--model", type=Path, help="SkelUnet .onnx (default: the shipped model)")
-    ev.add_argument(
-        "--threshold",
-        type=float,
-        default=defaults.threshold,
-        help="threshold for topology and queries (scores are printed at 0.5 and 0.99 too)",
-    )
-    ev.add_argument(
-        "--pairs-per-map",
-        type=int,
-        default=defaults.pairs_per_map,
-        help=f"random start/goal pairs per map (default {defaults.pairs_per_map}, 0 = no queries)",
-    )
-    ev.add_argument(
-        "--query-maps",
-        type=int,
-        default=defaults.query_maps,
-        help=f"at most this many maps get queries (default {defaults.query_maps}, 0 = all)",
-    )
-    ev.add_argument("--seed", type=int, default=defaults.seed, help="seed of the start/goal pairs")
+    add_arguments(ev, EvalOptions)
     ev.add_argument("--json", action="store_true", help="print JSON instead of the table")
     ev.set_defaults(func=run_eval)
 
@@ -226,13 +209,8 @@ def _model_path(path: Path | None) -> Path:
 
 def run_eval(args: argparse.Namespace) -> int:
 
-    opts = EvalOptions(
-        threshold=args.threshold,
-        pairs_per_map=args.pairs_per_map,
-        query_maps=args.query_maps,
-        seed=args.seed,
-        thresholds=tuple(sorted({*EvalOptions().thresholds, float(args.threshold)})),
-    )
+    thresholds = tuple(sorted({*EvalOptions().thresholds, float(args.threshold)}))
+    opts = from_args(EvalOptions, args, thresholds=thresholds)
     runner = OnnxSkelUnet(_model_path(args.model))
     _, frees = load_map_folder(args.maps, args.glob)
     result = evaluate_maps(frees, runner, opts)

@@ -16,7 +16,7 @@ the ONNX fast path, and three things are measured:
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -45,10 +45,15 @@ class EvalOptions:
     most this many maps get queries (0 = all); ``seed`` seeds the pairs."""
 
     thresholds: tuple[float, ...] = (DEFAULT_THRESHOLD, 0.99)
-    threshold: float = DEFAULT_THRESHOLD
-    pairs_per_map: int = 4
-    query_maps: int = 250
-    seed: int = 0
+    threshold: float = field(
+        default=DEFAULT_THRESHOLD,
+        metadata={"help": "threshold for topology and queries (scores are printed at 0.5 and 0.99 too)"},
+    )
+    pairs_per_map: int = field(
+        default=4, metadata={"help": "random start/goal pairs per map sharing a free region (0 = no queries)"}
+    )
+    query_maps: int = field(default=250, metadata={"help": "at most this many maps get queries (0 = all)"})
+    seed: int = field(default=0, metadata={"help": "seed of the start/goal pairs"})
     k: int = DEFAULT_K
 
     def __post_init__(self) -> None:
