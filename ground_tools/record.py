@@ -58,7 +58,6 @@ __all__ = [
     "run",
     "write_recording",
     "add_commands",
-    "main",
     "LATE_JOIN_KEYS",
 ]
 
@@ -363,16 +362,3 @@ def _cmd_record(ns: argparse.Namespace) -> int:
 def add_commands(sub: Any) -> None:
     """Register ``record`` on argparse subparsers (``set_defaults(func=f)``; ``f(ns)`` is the exit code)."""
     _add_parser(sub)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m ground_tools.record ...`` (the same as ``python -m ground_tools record ...``)."""
-    parser = argparse.ArgumentParser(prog="python -m ground_tools")
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_commands(sub)
-    ns = parser.parse_args(["record", *(sys.argv[1:] if argv is None else argv)])
-    return int(ns.func(ns))
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
