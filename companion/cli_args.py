@@ -94,7 +94,7 @@ def add_arguments(parser: argparse.ArgumentParser, cls: type) -> None:
 
 def from_args(cls: type[T], args: argparse.Namespace, **overrides: Any) -> T:
     """The dataclass ``cls`` from a namespace parsed with :func:`add_arguments`; ``overrides`` win."""
-    hints = _hints(cls)
+    hints = _hints(cls)  # type: ignore[arg-type]  # a class is hashable
     kwargs: dict[str, Any] = {}
     for f in dataclasses.fields(cls):  # type: ignore[arg-type]
         if f.name in overrides:
