@@ -38,7 +38,7 @@ from companion.mavlink.vehicle import Vehicle
 from companion.mavlink.wpl import write_wpl
 from companion.roadmap.planners import METHODS, PlannerOptions, make_planner
 
-__all__ = ["add_commands", "parse_goal_args", "parse_anchor"]
+__all__ = ["add_commands", "parse_goal_args", "parse_anchor", "parse_home"]
 
 
 def _stop_on_signals() -> threading.Event:
@@ -106,6 +106,20 @@ def _overrides(cfg: CompanionConfig, args: argparse.Namespace) -> CompanionConfi
         raise InputError(str(exc)) from None
 
 
+def parse_home(text: str) -> tuple[float, float, float]:
+    """``LAT,LON[,ALT_M]`` → (lat, lon, alt above mean sea level, default 0)."""
+    parts = text.split(",")
+    try:
+        if len(parts) not in (2, 3):
+            raise ValueError
+        vals = [float(p) for p in parts]
+    except ValueError:
+        raise InputError(f"--home must be LAT,LON[,ALT_M], got {text!r}") from None
+    if not (abs(vals[0]) < 90 and abs(vals[1]) <= 180) or not all(np.isfinite(vals)):
+        raise InputError(f"--home out of range: {text!r}")
+    return vals[0], vals[1], vals[2] if len(vals) == 3 else 0.0
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     _logging(args.log_level)
     cfg = _overrides(load_config(args.config), args)
@@ -122,8 +136,10 @@ def _cmd_upload(args: argparse.Namespace) -> int:
     _logging(args.log_level)
     if args.mavlink is None and args.dry_run is None:
         raise InputError("give --mavlink URL (upload to a vehicle) or --dry-run FILE (write the mission)")
-    if args.dry_run is not None and args.mavlink is None and args.anchor is None:
-        raise InputError("--dry-run without a vehicle needs --anchor LAT,LON[,HEADING_DEG] to place the map")
+    if args.dry_run is not None and args.mavlink is None and args.anchor is None and args.home is None:
+        raise InputError(
+            "--dry-run without a vehicle needs --home LAT,LON[,ALT_M] or --anchor LAT,LON[,HEADING_DEG]"
+        )
     grid = load_map(Path(args.map), invert=args.invert, resolution_m=args.resolution_m)
     start = grid.px_to_cell(*parse_point(args.start, "--start"))
     goal = grid.px_to_cell(*parse_point(args.goal, "--goal"))
@@ -141,6 +157,8 @@ def _cmd_upload(args: argparse.Namespace) -> int:
             link = MavLink(args.mavlink, baud=args.baud, signing_key=key)
             link.wait_heartbeat(args.timeout_s)
             home = Vehicle(link).home(args.timeout_s).as_tuple()
+        elif args.home is not None:
+            home = parse_home(args.home)
         if anchor_arg is not None:
             anchor = MapAnchor(anchor_arg[0], anchor_arg[1], 0.0, anchor_arg[2], (0.0, 0.0))
             if home is None:
@@ -150,7 +168,7 @@ def _cmd_upload(args: argparse.Namespace) -> int:
                 home = (float(here[0]), float(here[1]), 0.0)
             anchor = replace(anchor, alt_msl_m=home[2])
         else:
-            assert home is not None  # a vehicle gave it (checked above)
+            assert home is not None  # a vehicle or --home gave it (checked above)
             start_m = grid.px_to_world(np.array([[start[1], start[0]]], dtype=float))[0]
             anchor = MapAnchor(home[0], home[1], home[2], 0.0, (float(start_m[0]), float(start_m[1])))
         plan = plan_mission(planner, grid, anchor, start, goal, shape=shape, home_geo=home)
@@ -215,6 +233,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "--anchor",
         help="LAT,LON[,HEADING_DEG]: the map's bottom-left corner on the globe and its +y axis' bearing",
     )
+    p.add_argument("--home", help="LAT,LON[,ALT_M]: the vehicle's home for --dry-run without a vehicle")
     p.add_argument("--method", choices=METHODS, default="skelunet")
     p.add_argument("--model", help="skelunet: another exported SkelUnet .onnx")
     p.add_argument("--k", type=int, default=PlannerOptions.k)

@@ -2,8 +2,11 @@
 
 One header line, then one tab-separated line per item: seq, current, frame, command, param1..4, latitude,
 longitude, altitude, autocontinue. Item 0 is the home position, as in every file those tools write.
-Coordinates are written with 8 decimals, so that reading them back and rounding to ×1e7 integers gives
-the very integers of the mission.
+
+A mission's coordinates are ×1e7 integers on the wire. Readers turn the file's decimal degrees back into
+integers in two ways: QGroundControl and :func:`read_wpl` round, MAVProxy truncates (``int(lat * 1e7)``).
+So each coordinate is written as its integer plus a quarter unit away from zero, with 9 decimals: both
+ways give back the mission's very integers.
 """
 
 from __future__ import annotations
@@ -19,6 +22,11 @@ __all__ = ["write_wpl", "read_wpl", "WPL_HEADER"]
 WPL_HEADER = "QGC WPL 110"
 
 
+def _coordinate(units_1e7: int) -> str:
+    quarter = 0.25 if units_1e7 >= 0 else -0.25
+    return f"{(units_1e7 + quarter) / 1e7:.9f}"
+
+
 def _num(v: float) -> str:
     if math.isnan(v):
         return "nan"
@@ -32,7 +40,7 @@ def write_wpl(path: str | Path, items: list[MissionItem]) -> None:
         fields = [
             str(it.seq), str(it.current), str(it.frame), str(it.command),
             _num(it.param1), _num(it.param2), _num(it.param3), _num(it.param4),
-            f"{it.lat_deg:.8f}", f"{it.lon_deg:.8f}", f"{it.alt_m:.6f}", str(it.autocontinue),
+            _coordinate(it.x_int), _coordinate(it.y_int), f"{it.alt_m:.6f}", str(it.autocontinue),
         ]  # fmt: skip
         lines.append("\t".join(fields))
     Path(path).write_text("\n".join(lines) + "\n", encoding="ascii")

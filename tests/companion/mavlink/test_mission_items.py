@@ -89,3 +89,16 @@ def test_wpl_bad_file(tmp_path) -> None:
     f.write_text("hello\n")
     with pytest.raises(InputError, match="QGC WPL 110"):
         read_wpl(f)
+
+
+def test_wpl_coordinates_survive_rounding_and_truncation(tmp_path) -> None:
+    # QGroundControl rounds lat * 1e7, MAVProxy truncates it: both must give the mission's integers.
+    rng = __import__("numpy").random.default_rng(3)
+    wps = [(float(a), float(b)) for a, b in rng.uniform(-80, 80, size=(200, 2))]
+    items = path_mission(wps, home_geo=(-35.1, -149.2, 10.0), alt_rel_m=2.0, speed_m_s=1.0)
+    f = tmp_path / "m.waypoints"
+    write_wpl(f, items)
+    for line, it in zip(f.read_text().splitlines()[1:], items, strict=True):
+        lat, lon = (float(v) for v in line.split("\t")[8:10])
+        assert (int(lat * 1e7), int(lon * 1e7)) == (it.x_int, it.y_int)
+        assert (round(lat * 1e7), round(lon * 1e7)) == (it.x_int, it.y_int)
