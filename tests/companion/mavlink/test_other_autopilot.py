@@ -24,8 +24,8 @@ from mavsdk.asyncio.plugins.telemetry_server import TelemetryServerAsync  # noqa
 from mavsdk.plugins.telemetry_server import Position  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[3]
-# At altitude 0: MAVSDK 4.1's TelemetryServer.publish_home sends HOME_POSITION.altitude = 0 whatever it is given
-# (seen on the wire with pymavlink), and the placement depends on the home altitude.
+# At altitude 0: MAVSDK 4.1's TelemetryServer.publish_home sends HOME_POSITION.altitude = 0 whatever it is
+# given (seen on the wire with pymavlink), and the placement depends on the home altitude.
 HOME = (47.397742, 8.545594, 0.0)
 
 
