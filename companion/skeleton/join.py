@@ -86,10 +86,11 @@ def join_fragments(
     ends = _loose_ends(skel)
     prob_flat = prob.reshape(-1)
     free_flat = free.reshape(-1)
-    passes = [("likely", None), ("band", _SEARCH_RADIUS_PX)]
+    passes = [("likely", 0), ("band", _SEARCH_RADIUS_PX)]  # (stage, search radius around minor pieces)
     passes += [("region", _SEARCH_RADIUS_PX << k) for k in range(max(h, w).bit_length() + 1)]
     for stage, radius in passes:
         split = pieces > 1
+        whole = False
         if stage == "likely":
             domain = np.flatnonzero(likely_mask)
         else:
