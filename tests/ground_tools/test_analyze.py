@@ -133,7 +133,7 @@ def test_cli_text_report(offset_flight) -> None:
     assert "collisions (flown, radius 0.234 m)" in out and "tortuosity_chord_over_arc" in out
 
 
-def test_bad_recordings_give_one_line_and_exit_2(tmp_path) -> None:
+def test_bad_recordings_give_one_line_and_exit_2(tmp_path, capsys) -> None:
     text = tmp_path / "notes.mcap"
     text.write_text("not an mcap\n")
     nomap = tmp_path / "nomap.mcap"
@@ -149,15 +149,18 @@ def test_bad_recordings_give_one_line_and_exit_2(tmp_path) -> None:
         ([str(two), "--robot-radius-m", "-1"], "--robot-radius must be a positive number"),
         ([str(two), "--plot", str(tmp_path / "nope" / "f.png")], "--plot folder does not exist"),
     ]
-    for args, needle in cases:
-        tool = start_tool("analyze", *args)
-        try:
-            assert tool.wait(60) == 2, (args, tool.lines)
-        finally:
-            tool.stop()
-        assert len(tool.lines) == 1 and tool.lines[0].startswith("error: ") and needle in tool.lines[0], (
-            tool.lines
-        )
+    from ground_tools.cli import main
+
+    for args, needle in cases:  # the command line in this process (one subprocess run is below)
+        assert main(["analyze", *args]) == 2, args
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("error: ") and needle in err[0], err
+    tool = start_tool("analyze", str(text))
+    try:
+        assert tool.wait(60) == 2
+    finally:
+        tool.stop()
+    assert len(tool.lines) == 1 and "is not a readable MCAP recording" in tool.lines[0], tool.lines
     tool = start_tool("analyze", str(two), "--vehicle", "b", "--json")
     try:
         assert tool.wait(60) == 0, tool.lines

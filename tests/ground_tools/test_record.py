@@ -189,16 +189,24 @@ def test_a_daemon_reached_after_the_start_is_asked_when_first_heard(tmp_path) ->
         (["--foxglove-ws", "70000"], "--foxglove-ws"),
     ],
 )
-def test_bad_arguments_give_one_line_and_exit_2(tmp_path, args, needle) -> None:
-    tool = start_tool("record", "--out", str(tmp_path / "x.mcap"), *args)
+def test_bad_arguments_give_one_line_and_exit_2(tmp_path, capsys, args, needle) -> None:
+    from ground_tools.cli import main
+
+    assert main(["record", "--out", str(tmp_path / "x.mcap"), *args]) == 2  # the command line, in-process
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and needle in err[0], err
+    assert not (tmp_path / "x.mcap").exists()
+
+
+def test_bad_endpoint_in_a_subprocess(tmp_path) -> None:
+    tool = start_tool("record", "--out", str(tmp_path / "x.mcap"), "--zenoh-connect", "7447")
     try:
         assert tool.wait(30) == 2
     finally:
         tool.stop()
-    assert len(tool.lines) == 1 and tool.lines[0].startswith("error: ") and needle in tool.lines[0], (
-        tool.lines
-    )
-    assert not (tmp_path / "x.mcap").exists()
+    assert tool.lines == [
+        "error: bad Zenoh endpoint '7447': expected <protocol>/<address>, e.g. tcp/127.0.0.1:7447"
+    ]
 
 
 def test_output_file_errors(tmp_path) -> None:
