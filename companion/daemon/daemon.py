@@ -96,7 +96,8 @@ class Daemon:
         self._bridge: TelemetryBridge | None = None
         self._clearance: np.ndarray | None = None
         self.timings_ms: dict[str, float] = {}
-        self._flight_t0: tuple[float, float] = (time.monotonic(), 0.0)  # (wall s, distance m) at arming
+        # (wall s, vehicle s, distance m) when the flight started
+        self._flight_t0: tuple[float, float, float] = (time.monotonic(), math.nan, 0.0)
 
     # -- the whole run -------------------------------------------------------------------------------------
     def run(self, stop: threading.Event, *, goal: pl.Goal | None = None) -> int:
@@ -295,7 +296,7 @@ class Daemon:
         try:
             v.set_mode(GUIDED)
             v.arm()
-            self._flight_t0 = (time.monotonic(), v.state.distance_m)
+            self._flight_t0 = (time.monotonic(), v.state.t_boot_s, v.state.distance_m)
             v.takeoff(m.alt_rel_m, timeout_s=m.takeoff_timeout_s)
             self._event("takeoff", f"took off to {m.alt_rel_m:g} m")
             v.start_mission()
@@ -312,7 +313,7 @@ class Daemon:
             self.mission = None
             return
         assert self._vehicle is not None
-        self._flight_t0 = (time.monotonic(), self._vehicle.state.distance_m)
+        self._flight_t0 = (time.monotonic(), self._vehicle.state.t_boot_s, self._vehicle.state.distance_m)
         self._event(
             "mission_resumed",
             f"vehicle armed in {mode_name(self._vehicle.state.custom_mode)}: supervising its mission of "
@@ -383,14 +384,16 @@ class Daemon:
     def _mission_done(self) -> None:
         v = self._vehicle
         assert v is not None
-        t0, d0 = self._flight_t0
-        flight_s = time.monotonic() - t0
+        t0, tv0, d0 = self._flight_t0
+        wall_s = time.monotonic() - t0
+        flight_s = v.state.t_boot_s - tv0  # the vehicle's clock: the flight's own time at any speedup
         dist = v.state.distance_m - d0
-        self.summary = {"flight_time_wall_s": flight_s, "distance_m": dist}
+        self.summary = {"flight_time_s": flight_s, "flight_time_wall_s": wall_s, "distance_m": dist}
         self._event(
             "mission_done",
-            f"mission complete: {dist:.1f} m flown in {flight_s:.1f} s (wall clock)",
+            f"mission complete: {dist:.1f} m flown in {flight_s:.1f} s ({wall_s:.1f} s of wall clock)",
             flight_time_s=flight_s,
+            flight_time_wall_s=wall_s,
             distance_m=dist,
         )
 

@@ -150,7 +150,7 @@ class MavLink:
         self.target_component = 1
         self._lock = threading.Lock()
         self._stop = threading.Event()
-        self._subs: list[tuple[frozenset[str], queue.Queue[Any]]] = []
+        self._subs: list[tuple[frozenset[str], Callable[[Any], None]]] = []
         self._subs_lock = threading.Lock()
         self._latest: dict[str, Any] = {}
         self._last_hb_wall_s: float | None = None
@@ -233,9 +233,12 @@ class MavLink:
         self._latest[t] = msg
         with self._subs_lock:
             subs = list(self._subs)
-        for types, q in subs:
+        for types, deliver in subs:
             if t in types:
-                q.put(msg)
+                try:
+                    deliver(msg)
+                except Exception:  # a handler's bug must not stop the link
+                    log.exception("MAVLink subscription handler failed on %s", t)
         for fn in list(self._listeners):
             try:
                 fn(msg)
@@ -274,13 +277,18 @@ class MavLink:
         self._listeners.append(fn)
 
     @contextlib.contextmanager
-    def subscription(self, types: Iterable[str]) -> Iterator[queue.Queue[Any]]:
-        """A queue that receives the vehicle's messages of ``types`` while the block runs."""
-        entry: tuple[frozenset[str], queue.Queue[Any]] = (frozenset(types), queue.Queue())
+    def subscription(
+        self, types: Iterable[str], *, handler: Callable[[Any], None] | None = None
+    ) -> Iterator[queue.Queue[Any]]:
+        """A queue that receives the vehicle's messages of ``types`` while the block runs; with ``handler``,
+        each is handed to ``handler(msg)`` on the receive thread instead (it must be short: a protocol
+        step that answers at once)."""
+        q: queue.Queue[Any] = queue.Queue()
+        entry = (frozenset(types), q.put if handler is None else handler)
         with self._subs_lock:
             self._subs.append(entry)
         try:
-            yield entry[1]
+            yield q
         finally:
             with self._subs_lock:
                 self._subs.remove(entry)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import queue
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -98,6 +99,60 @@ def _decode_item(msg) -> MissionItem:
     )
 
 
+_UPLOAD_REPLIES = ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK")
+
+
+class _Upload:
+    """One upload's state; :meth:`on_message` runs on the link's receive thread, the rest on the caller's."""
+
+    def __init__(self, link: MavLink, items: list[MissionItem], target: tuple[int, int]) -> None:
+        self.link, self.items, self.target = link, items, target
+        self.n = len(items)
+        self.highest = -1  # the highest seq the vehicle asked for
+        self.finished = threading.Event()
+        self.refused: int | None = None  # the MAV_MISSION_RESULT of a NACK
+        self.ambiguous = False
+        self.resent_final = False
+        self.last_activity_s = time.monotonic()
+        self._lock = threading.Lock()
+        ts, tc = target
+        self._last: Callable[[Any], Any] = lambda mav: mav.mission_count_encode(ts, tc, self.n, _MISSION_TYPE)
+
+    def start(self) -> None:
+        self.last_activity_s = time.monotonic()
+        self.link.send(self._last)
+
+    def repeat(self) -> None:
+        """After a timeout: the last message again (the count, or the last item sent)."""
+        with self._lock:
+            self.resent_final = self.highest == self.n - 1
+            last = self._last
+        self.last_activity_s = time.monotonic()
+        self.link.send(last)
+
+    def on_message(self, m: Any) -> None:
+        if getattr(m, "mission_type", _MISSION_TYPE) != _MISSION_TYPE or self.finished.is_set():
+            return
+        with self._lock:
+            self.last_activity_s = time.monotonic()
+            if m.get_type() == "MISSION_ACK":
+                if m.type == mavlink.MAV_MISSION_ACCEPTED:
+                    if self.highest < self.n - 1:  # an ACCEPTED before every item was asked for: stale
+                        return
+                else:
+                    self.refused = int(m.type)
+                    self.ambiguous = self.resent_final
+                self.finished.set()
+                return
+            seq = int(m.seq)
+            if not 0 <= seq < self.n:
+                return
+            self.highest = max(self.highest, seq)
+            self._last = functools.partial(_encode_item, item=self.items[seq], target=self.target)
+            last = self._last
+        self.link.send(last)
+
+
 class MissionClient:
     """Mission transfers with the vehicle behind ``link``."""
 
@@ -112,75 +167,54 @@ class MissionClient:
 
     def upload(self, items: list[MissionItem]) -> None:
         """Upload ``items`` (seq 0..n-1, in order); MissionError on a NACK or when the vehicle stops
-        answering."""
+        answering.
+
+        Each request is answered on the link's receive thread as soon as it is parsed (no hand-over to
+        this thread per item); this thread waits for the end and sends the repeats after a timeout.
+        """
         for i, it in enumerate(items):
             if it.seq != i:
                 raise ValueError(f"mission item {i} has seq {it.seq}: items must be numbered 0..n-1")
-        ts, tc = self._target
-        n = len(items)
+        up = _Upload(self.link, items, self._target)
         t = self.timing
         self.last_upload_retries = 0
-        done = False
-        resent_final = ambiguous = False
-        with self.link.subscription(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"]) as q:
+        with self.link.subscription(_UPLOAD_REPLIES, handler=up.on_message):
             try:
-                last: Callable[[Any], Any] = lambda mav: mav.mission_count_encode(ts, tc, n, _MISSION_TYPE)  # noqa: E731
-                self.link.send(last)
+                up.start()
                 tries = 0
-                highest = -1
-                while True:
-                    try:
-                        m = q.get(timeout=t.timeout_s)
-                    except queue.Empty:
-                        tries += 1
-                        self.last_upload_retries += 1
-                        if tries > t.retries:
-                            where = "the count" if highest < 0 else f"item {highest}"
-                            raise MissionError(
-                                f"mission upload: no answer from the vehicle after {where} "
-                                f"({t.retries} retries of {t.timeout_s:g} s)"
-                            ) from None
-                        resent_final = highest == n - 1
-                        self.link.send(last)
+                while not up.finished.wait(max(0.0, up.last_activity_s + t.timeout_s - time.monotonic())):
+                    if time.monotonic() < up.last_activity_s + t.timeout_s:
+                        tries = 0  # the vehicle answered meanwhile
                         continue
-                    if getattr(m, "mission_type", _MISSION_TYPE) != _MISSION_TYPE:
-                        continue
-                    if m.get_type() == "MISSION_ACK":
-                        if m.type == mavlink.MAV_MISSION_ACCEPTED:
-                            if highest < n - 1:  # an ACCEPTED before every item was asked for: a stale ACK
-                                continue
-                            done = True
-                            return
-                        name = MISSION_RESULT_NAMES.get(m.type, str(m.type))
-                        done = True  # the vehicle ended the transaction itself
-                        if resent_final:
-                            # Our last item went out again because its ACK was lost: this NACK may answer
-                            # the repeat of an upload that had completed. The vehicle's mission tells.
-                            ambiguous = True
-                            break
-                        raise MissionError(f"mission upload refused by the vehicle: {name}", int(m.type))
-                    seq = int(m.seq)
-                    if not 0 <= seq < n:
-                        continue
-                    if seq > highest:
-                        highest = seq
-                        tries = 0
-                    item = items[seq]
-                    last = functools.partial(_encode_item, item=item, target=(ts, tc))
-                    self.link.send(last)
+                    tries += 1
+                    self.last_upload_retries += 1
+                    if tries > t.retries:
+                        where = "the count" if up.highest < 0 else f"item {up.highest}"
+                        raise MissionError(
+                            f"mission upload: no answer from the vehicle after {where} "
+                            f"({t.retries} retries of {t.timeout_s:g} s)"
+                        )
+                    up.repeat()
             finally:
-                if not done:
+                if not up.finished.is_set():
                     with contextlib.suppress(Exception):
                         self.link.send(
                             lambda mav: mav.mission_ack_encode(
-                                ts, tc, mavlink.MAV_MISSION_OPERATION_CANCELLED, _MISSION_TYPE
+                                up.target[0], up.target[1], mavlink.MAV_MISSION_OPERATION_CANCELLED,
+                                _MISSION_TYPE,
                             )
-                        )
-        if ambiguous:
-            try:
-                self.verify(items)
-            except MissionError as exc:
-                raise MissionError(f"mission upload failed: the final ACK was lost and {exc}") from None
+                        )  # fmt: skip
+        if up.refused is None:
+            return
+        if not up.ambiguous:
+            name = MISSION_RESULT_NAMES.get(up.refused, str(up.refused))
+            raise MissionError(f"mission upload refused by the vehicle: {name}", up.refused)
+        # Our last item went out again because its ACK was lost: the NACK may answer the repeat of an upload
+        # that had completed. The vehicle's mission tells.
+        try:
+            self.verify(items)
+        except MissionError as exc:
+            raise MissionError(f"mission upload failed: the final ACK was lost and {exc}") from None
 
     def download(self) -> list[MissionItem]:
         """The vehicle's mission, item 0 first; MissionError when it stops answering."""

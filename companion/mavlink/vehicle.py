@@ -46,6 +46,7 @@ class VehicleState:
     last_reached: int = -1
     distance_m: float = 0.0  # horizontal distance flown while armed, from GLOBAL_POSITION_INT
     position_updates: int = 0
+    t_boot_s: float = math.nan  # the vehicle's clock (time since boot) of the last position
 
 
 class Vehicle:
@@ -69,6 +70,7 @@ class Vehicle:
             if s.armed and math.isfinite(s.lat_deg):
                 s.distance_m += _ground_distance_m(s.lat_deg, s.lon_deg, lat, lon)
             s.lat_deg, s.lon_deg, s.alt_rel_m = lat, lon, msg.relative_alt / 1e3
+            s.t_boot_s = msg.time_boot_ms / 1e3
             s.position_updates += 1
         elif t == "MISSION_CURRENT":
             s.mission_seq = int(msg.seq)
