@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import random
+import secrets
 import select
 import signal
 import socket
@@ -30,7 +31,7 @@ os.environ["MAVLINK20"] = "1"  # pymavlink picks MAVLink 2 dialects only when th
 
 from pymavlink import mavutil  # noqa: E402
 
-from tests.vehicle_sim.support import REPO, SimProcess, free_port  # noqa: E402
+from tests.vehicle_sim.support import REPO, SimProcess  # noqa: E402
 
 __all__ = [
     "REPO",
@@ -43,6 +44,8 @@ __all__ = [
     "write_config",
     "vehicle_config",
     "zenoh_port",
+    "local_port",
+    "unique_id",
     "start_sim",
     "packets_in",
     "wait_until",
@@ -67,9 +70,38 @@ def wait_until(cond: Callable[[], Any], timeout_s: float, what: str, *, period_s
         time.sleep(period_s)
 
 
-def zenoh_port() -> int:
-    """A TCP port free on 127.0.0.1 for a Zenoh endpoint."""
-    return free_port(socket.SOCK_STREAM)
+_GIVEN: set[int] = set()
+
+
+def local_port() -> int:
+    """A port free for both UDP and TCP on 127.0.0.1, picked by the kernel from its ephemeral range.
+
+    Not ``tests.vehicle_sim.support.free_port``'s 15000-15999, where the other test modules draw theirs:
+    a daemon of another test run that connects to a port this test listens on would mix its telemetry
+    in (seen once, with a Zenoh port).
+    """
+    for _ in range(100):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.bind(("127.0.0.1", 0))
+            port = int(s.getsockname()[1])
+        if port in _GIVEN:  # one test asks for several: never the same one twice
+            continue
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as t:
+            try:
+                t.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+        _GIVEN.add(port)
+        return port
+    raise RuntimeError("no free loopback port")
+
+
+zenoh_port = local_port
+
+
+def unique_id(prefix: str) -> str:
+    """A vehicle id no other test run uses: its Zenoh keys are this test's alone."""
+    return f"{prefix}-{secrets.token_hex(3)}"
 
 
 # -- the relay ------------------------------------------------------------------------------------------

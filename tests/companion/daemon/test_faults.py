@@ -24,14 +24,16 @@ from tests.companion.daemon.support import (
     DaemonProcess,
     UdpRelay,
     ZenohCollector,
+    local_port,
     packets_in,
     start_sim,
+    unique_id,
     vehicle_config,
     wait_until,
     write_config,
     zenoh_port,
 )
-from tests.vehicle_sim.support import HOME, Gcs, free_port
+from tests.vehicle_sim.support import HOME, Gcs
 
 SPEEDUP = "10"
 
@@ -54,7 +56,7 @@ def _same(a: list[MissionItem], b: list[MissionItem]) -> bool:
 def relayed_link() -> Iterator[tuple[MavLink, UdpRelay]]:
     """A simulator behind a relay (20 % loss each way, seed 7) and the companion's MavLink on the other
     side; everything is stopped at teardown."""
-    cport = free_port()
+    cport = local_port()
     link = MavLink(f"udpin:127.0.0.1:{cport}")
     relay = UdpRelay(cport, loss=0.2, seed=7)
     sim = start_sim("--mavlink", f"udpout:127.0.0.1:{relay.vehicle_port}", "--speedup", SPEEDUP)
@@ -124,10 +126,10 @@ class Flight:
     rides that out; the failsafe's own behaviour is vehicle_sim's to test.
     """
 
-    def __init__(self, tmp: Path, *, speed_m_s: float = 0.3, vehicle_id: str = "sim1", **mission: object):
-        self.cport = free_port()
+    def __init__(self, tmp: Path, *, speed_m_s: float = 0.3, **mission: object):
+        self.cport = local_port()
         self.zport = zenoh_port()
-        self.vehicle_id = vehicle_id
+        self.vehicle_id = vehicle_id = unique_id("fault")
         self.relay = UdpRelay(self.cport)
         self.zenoh = ZenohCollector(listen=(f"tcp/127.0.0.1:{self.zport}",))
         self.daemons: list[DaemonProcess] = []
@@ -231,7 +233,7 @@ BAD_INPUT = {
 @pytest.mark.parametrize("case", list(BAD_INPUT))
 def test_bad_input_exits_2_before_touching_the_vehicle(case: str, tmp_path: Path) -> None:
     kw, args, needle = BAD_INPUT[case]
-    vport = free_port()
+    vport = local_port()
     sim = start_sim("--mavlink", f"udpin:127.0.0.1:{vport}", "--speedup", SPEEDUP)
     d = None
     try:
@@ -268,7 +270,8 @@ def _tcp_gcs(port: int) -> Gcs:
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_signal_in_flight_leaves_the_vehicle_loitering(signum: int, tmp_path: Path) -> None:
-    cport, tport, zport = free_port(), zenoh_port(), zenoh_port()
+    cport, tport, zport = local_port(), zenoh_port(), zenoh_port()
+    vid = unique_id("signal")
     zen = ZenohCollector(listen=(f"tcp/127.0.0.1:{zport}",))
     sim = start_sim(
         "--mavlink", f"udpout:127.0.0.1:{cport}", "--mavlink", f"tcpin:127.0.0.1:{tport}",
@@ -277,6 +280,7 @@ def test_signal_in_flight_leaves_the_vehicle_loitering(signum: int, tmp_path: Pa
     cfg = write_config(
         tmp_path / "c.toml",
         url=f"udpin:127.0.0.1:{cport}",
+        vehicle_id=vid,
         zenoh={"mode": "peer", "connect": [f"tcp/127.0.0.1:{zport}"], "listen": []},
         mission={"speed_m_s": 0.5},
     )
@@ -284,13 +288,13 @@ def test_signal_in_flight_leaves_the_vehicle_loitering(signum: int, tmp_path: Pa
     gcs = None
     try:
         gcs = _tcp_gcs(tport)
-        zen.wait_event("sim1", "takeoff", 60.0)
+        zen.wait_event(vid, "takeoff", 60.0)
         time.sleep(0.5)
         d.send_signal(signum)
         rc = d.wait(20.0)
         assert rc in (0, 130), d.stderr
         assert "Traceback" not in d.stderr
-        stopped = zen.wait_event("sim1", "stopped", 5.0)
+        stopped = zen.wait_event(vid, "stopped", 5.0)
         assert "LOITER" in stopped["message"]
         # The TCP stream is read in order from where the test left it: skip to the first armed LOITER.
         hb = gcs.wait(
@@ -323,7 +327,7 @@ def test_signed_link_flies_and_a_wrong_key_is_refused(tmp_path: Path) -> None:
     key.write_text("a1" * 32 + "\n")
     wrong = tmp_path / "wrong.key"
     wrong.write_text("b2" * 32 + "\n")
-    cport = free_port()
+    cport = local_port()
     sim = start_sim("--mavlink", f"udpout:127.0.0.1:{cport}", "--speedup", SPEEDUP, "--signing-key", str(key))
     try:
         bad_cfg = write_config(
