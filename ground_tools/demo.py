@@ -162,7 +162,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, on_term)
-    run_demo(args.out, speedup=args.speedup, zenoh_endpoint=args.zenoh)
+    run_demo(args.out, speedup=args.speedup, zenoh_endpoint=args.zenoh, config=args.config)
     return 0
 
 
@@ -173,4 +173,5 @@ def add_commands(sub: Any) -> None:
     p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder (default out/demo)")
     p.add_argument("--speedup", type=float, default=10.0, help="simulated seconds per wall second")
     p.add_argument("--zenoh", default=DEMO_ZENOH_ENDPOINT, help="the daemon's Zenoh listen endpoint")
+    p.add_argument("--config", type=Path, default=DEMO_CONFIG, help="the companion config to fly")
     p.set_defaults(func=_cmd_demo)
