@@ -1,4 +1,4 @@
-"""``python -m ground_tools demo`` (what ``make demo`` runs): the whole mission on loopback, then the analysis."""
+"""``python -m ground_tools demo`` (what ``make demo`` runs): the whole mission on loopback, then analysis."""
 
 from __future__ import annotations
 
