@@ -25,7 +25,7 @@ import numpy as np
 
 from companion.errors import InputError, SkelNavError
 from companion.maps.io import load_map
-from ground_tools import analyze, demo, live, record
+from ground_tools import analyze, benchmark, demo, live, record
 from ground_tools.metrics import DEFINITIONS, navigation_metrics
 
 __all__ = [
@@ -215,7 +215,14 @@ def add_commands(sub: Any) -> None:
 
 def _command_modules() -> list[Callable[[Any], None]]:
     """Each module adds its subcommands; handlers are stored as ``func`` on the parsed namespace."""
-    return [add_commands, record.add_commands, analyze.add_commands, live.add_commands, demo.add_commands]
+    return [
+        add_commands,
+        record.add_commands,
+        analyze.add_commands,
+        live.add_commands,
+        demo.add_commands,
+        benchmark.add_commands,
+    ]
 
 
 def build_parser() -> argparse.ArgumentParser:

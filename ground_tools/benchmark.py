@@ -1,0 +1,473 @@
+"""``python -m ground_tools benchmark``: the paper's navigation experiment as one command (docs/benchmark.md).
+
+Maps come from a folder (any format ``load_map`` reads) or are generated (paper-style 64² dungeons at a fixed
+seed, written into ``OUT/maps``). Each query (random same-region start/goal pairs, or a CSV file) is planned
+with each method, the roadmap built once per map and method; each successful path gets the five navigation
+metrics under both definitions: ``paper`` on the path's own vertices, ``barn`` on the path densified to cells
+(:func:`densify_cells`). With ``--fly`` every planned path is also flown through the real chain (vehicle_sim
+over UDP MAVLink, :mod:`ground_tools.benchmark_fly`). Outputs: ``queries.csv`` (one row per query and method),
+``summary.csv`` / ``summary.md`` (Table 5), ``boxplots.png``, and the roadmap coverage comparison
+(:mod:`ground_tools.coverage`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import multiprocessing
+import sys
+import time
+from collections.abc import Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from companion.cli_args import add_arguments, from_args
+from companion.errors import InputError, NoPathError, SkelNavError
+from companion.maps.dungeon import write_dungeon_set
+from companion.maps.grid import OccupancyGrid
+from companion.maps.io import MAP_SUFFIXES, load_map
+from companion.maps.regions import PATH_CONNECTIVITY, free_regions, sample_queries
+from companion.roadmap.planners import METHODS, Planner, PlannerOptions, make_planner
+from ground_tools.metrics import BARN_KEYS, PAPER_KEYS, navigation_metrics
+
+__all__ = [
+    "BenchmarkConfig",
+    "Query",
+    "densify_cells",
+    "load_queries",
+    "run_benchmark",
+    "add_commands",
+    "QUERY_COLUMNS",
+    "GENERATED_MAPS_SEED",
+]
+
+#: Seed of the generated navigation maps (the training set's is 2026: these are unseen maps).
+GENERATED_MAPS_SEED = 5150
+_QUERY_FILE_COLUMNS = ("map", "start_x", "start_y", "goal_x", "goal_y")
+
+#: Columns of ``queries.csv``, in order (flight columns are added by ``benchmark_fly.FLIGHT_COLUMNS``).
+QUERY_COLUMNS: tuple[str, ...] = (
+    "map", "query", "method", "start_x", "start_y", "goal_x", "goal_y", "reachable", "success", "reason",
+    "length_m", "length_cells", "n_vertices", "n_cells", "build_ms", "query_ms", "roadmap_vertices",
+    "roadmap_edges",
+    *(f"paper_{k}" for k in PAPER_KEYS),
+    *(f"barn_{k}" for k in BARN_KEYS),
+)  # fmt: skip
+
+
+def _methods(text: str, flag: str) -> tuple[str, ...]:
+    return tuple(m.strip() for m in text.split(",") if m.strip())
+
+
+def _radii(text: str, flag: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise InputError(f"{flag} takes comma-separated metres, got {text!r}") from None
+
+
+@dataclass(frozen=True, kw_only=True)
+class BenchmarkConfig:
+    """One benchmark run; the command's flags and their defaults come from these fields."""
+
+    out: Path = field(metadata={"help": "output folder (queries.csv, summary.csv/.md, plots, maps/)"})
+    maps_dir: Path | None = field(
+        default=None,
+        metadata={"help": "folder of map files (.png .bmp .yaml .map .npy); without it, --count "
+                  "paper-style dungeon maps are generated into OUT/maps", "flag": "--maps"},
+    )  # fmt: skip
+    methods: tuple[str, ...] = field(
+        default=("skelunet", "zhang-suen", "astar", "maprm"),
+        metadata={"help": f"comma-separated, of {', '.join(METHODS)}", "parse": _methods},
+    )
+    queries_file: Path | None = field(
+        default=None,
+        metadata={"help": "CSV map,start_x,start_y,goal_x,goal_y (map = a file name in the maps folder; "
+                  "X = column, Y = row) instead of random queries", "flag": "--queries"},
+    )  # fmt: skip
+    queries_per_map: int = field(default=1, metadata={"help": "random same-region queries per map"})
+    count: int = field(default=250, metadata={"help": "maps generated without --maps"})
+    seed: int = field(
+        default=GENERATED_MAPS_SEED,
+        metadata={"help": "seed of the generated maps, the random queries and MAPRM's sampling"},
+    )
+    workers: int = field(default=1, metadata={"help": "worker processes (planning, and flights with --fly)"})
+    coverage_maps: int = field(
+        default=5, metadata={"help": "maps of the roadmap coverage comparison (0: none)"}
+    )
+    coverage_radii_m: tuple[float, ...] = field(
+        default=(0.5, 1.0, 2.0),
+        metadata={"help": "coverage: a free cell is covered by a vertex it sees within this radius, m; "
+                  "comma-separated", "parse": _radii},
+    )  # fmt: skip
+    fly: bool = field(default=False, metadata={"help": "also fly every planned path through vehicle_sim"})
+    speedup: float = field(default=60.0, metadata={"help": "--fly: vehicle_sim's --speedup"})
+    fly_alt_m: float = field(default=2.0, metadata={"help": "--fly: flight altitude above home, m"})
+    fly_speed_m_s: float = field(default=1.0, metadata={"help": "--fly: cruise ground speed, m/s"})
+    flight_timeout_s: float = field(default=60.0, metadata={"help": "--fly: wall-clock limit per flight"})
+    fly_limit: int | None = field(
+        default=None, metadata={"help": "--fly: fly at most this many maps (the first ones)"}
+    )
+    progress: bool = field(default=True, metadata={"help": "no progress bars", "flag": "--no-progress"})
+
+    def __post_init__(self) -> None:
+        bad = [m for m in self.methods if m not in METHODS]
+        if bad or not self.methods or len(set(self.methods)) != len(self.methods):
+            raise InputError(
+                f"--methods: unknown or repeated {', '.join(bad) or ','.join(self.methods) or '(none)'}; "
+                f"choose from {', '.join(METHODS)}"
+            )
+        for name, low in (("queries_per_map", 1), ("count", 1), ("workers", 1), ("coverage_maps", 0)):
+            if getattr(self, name) < low:
+                raise InputError(
+                    f"--{name.replace('_', '-')} must be at least {low}, got {getattr(self, name)}"
+                )
+        if self.fly_limit is not None and self.fly_limit < 1:
+            raise InputError(f"--fly-limit must be at least 1, got {self.fly_limit}")
+        for name, hi in (("speedup", 1000.0), ("fly_alt_m", 100.0), ("fly_speed_m_s", 20.0),
+                         ("flight_timeout_s", 3600.0)):  # fmt: skip
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 0.0 < v <= hi):
+                raise InputError(f"--{name.replace('_', '-')} must be in (0, {hi:g}], got {v!r}")
+        if not self.coverage_radii_m or not all(math.isfinite(r) and r > 0 for r in self.coverage_radii_m):
+            raise InputError(f"--coverage-radii-m must be positive metres, got {self.coverage_radii_m!r}")
+        object.__setattr__(self, "out", Path(self.out))
+        if self.maps_dir is not None:
+            object.__setattr__(self, "maps_dir", Path(self.maps_dir))
+            if not self.maps_dir.is_dir():
+                raise InputError(f"--maps {self.maps_dir} is not a folder")
+        if self.queries_file is not None:
+            object.__setattr__(self, "queries_file", Path(self.queries_file))
+            if not self.queries_file.is_file():
+                raise InputError(f"--queries {self.queries_file} is not a file")
+
+
+@dataclass(frozen=True)
+class Query:
+    """One start/goal pair on one map: cells (row, col); ``index`` counts the map's queries from 0."""
+
+    map_name: str
+    index: int
+    start_rc: tuple[int, int]
+    goal_rc: tuple[int, int]
+
+
+# ---- densifying ------------------------------------------------------------------------------------------
+
+
+def densify_cells(path_xy: np.ndarray) -> np.ndarray:
+    """The cells an 8-connected digital polyline through the vertices visits (what BARN's metrics average).
+
+    Each segment from vertex a to vertex b (whole cells) becomes ``n = max(|dx|, |dy|)`` steps; step k
+    (0 … n) is the cell ``a + round((b - a) * k / n)``, rounding half away from zero (symmetric
+    Bresenham), so consecutive cells are 8-neighbours and every vertex is a visited cell. A segment's first
+    cell (the previous segment's last) is not repeated; a vertex repeated in the input is kept once.
+
+    Parameters
+    ----------
+    path_xy : ndarray, shape (N, 2)
+        Vertices as (x = column, y = row), whole numbers.
+
+    Returns
+    -------
+    ndarray of int64, shape (M, 2)
+        (x, y) cells, M >= 1 for N >= 1.
+    """
+    p = np.rint(np.asarray(path_xy, dtype=float).reshape(-1, 2)).astype(np.int64)
+    if len(p) == 0:
+        return p
+    out = [p[:1]]
+    for a, b in zip(p[:-1], p[1:], strict=True):
+        d = b - a
+        n = int(np.abs(d).max())
+        if n == 0:
+            continue
+        k = np.arange(1, n + 1, dtype=np.int64)[:, None]
+        num = d[None, :] * k  # exact: (b - a) * k / n, rounded half away from zero with integers
+        step = np.sign(num) * ((2 * np.abs(num) + n) // (2 * n))
+        out.append(a[None, :] + step)
+    return np.concatenate(out, axis=0)
+
+
+# ---- maps and queries ------------------------------------------------------------------------------------
+
+
+def _map_files(folder: Path) -> list[Path]:
+    files = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in MAP_SUFFIXES)
+    if not files:
+        raise InputError(f"no map files ({' '.join(MAP_SUFFIXES)}) in {folder}")
+    return files
+
+
+def _int_field(value: str, where: str, name: str) -> int:
+    try:
+        f = float(value)
+    except ValueError:
+        raise InputError(f"{where}: {name} must be a whole number, got {value!r}") from None
+    if not math.isfinite(f) or f != int(f):
+        raise InputError(f"{where}: {name} must be a whole number, got {value!r}")
+    return int(f)
+
+
+def load_queries(path: Path, grids: dict[str, OccupancyGrid]) -> list[Query]:
+    """Read a query CSV: a header naming ``map,start_x,start_y,goal_x,goal_y`` (any order, more columns
+    ignored), then one query per line; X = column, Y = row. InputError naming the line for an unknown map,
+    a non-integer or off-map point, or a point in an obstacle (a query across regions is kept: it counts
+    as unreachable)."""
+    try:
+        text = Path(path).read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read queries file {str(path)!r}: {exc}") from None
+    lines = [(i, ln) for i, ln in enumerate(text.splitlines(), 1) if ln.strip() and not ln.startswith("#")]
+    if not lines:
+        raise InputError(f"queries file {path} is empty")
+    header = [h.strip() for h in next(csv.reader([lines[0][1]]))]
+    missing = [c for c in _QUERY_FILE_COLUMNS if c not in header]
+    if missing:
+        raise InputError(f"{path}:{lines[0][0]}: the header must name {','.join(_QUERY_FILE_COLUMNS)}; "
+                         f"missing {','.join(missing)}")  # fmt: skip
+    col = {c: header.index(c) for c in _QUERY_FILE_COLUMNS}
+    queries: list[Query] = []
+    per_map: dict[str, int] = {}
+    for lineno, raw in lines[1:]:
+        cells = [c.strip() for c in next(csv.reader([raw]))]
+        where = f"{path}:{lineno}"
+        if len(cells) < len(header):
+            raise InputError(f"{where}: expected {len(header)} columns, got {len(cells)}")
+        name = cells[col["map"]]
+        grid = grids.get(name)
+        if grid is None:
+            raise InputError(f"{where}: map {name!r} is not in the maps folder")
+        pts = []
+        for kind in ("start", "goal"):
+            x = _int_field(cells[col[f"{kind}_x"]], where, f"{kind}_x")
+            y = _int_field(cells[col[f"{kind}_y"]], where, f"{kind}_y")
+            rows, cols = grid.shape
+            if not (0 <= x < cols and 0 <= y < rows):
+                raise InputError(f"{where}: {kind} X,Y = {x},{y} lies outside the {cols}x{rows} map {name}")
+            if not grid.free[y, x]:
+                raise InputError(f"{where}: {kind} X,Y = {x},{y} is not a free cell of {name}")
+            pts.append((y, x))
+        k = per_map.get(name, 0)
+        per_map[name] = k + 1
+        queries.append(Query(name, k, pts[0], pts[1]))
+    if not queries:
+        raise InputError(f"queries file {path} holds no queries")
+    return queries
+
+
+def _prepare_maps(cfg: BenchmarkConfig) -> tuple[list[Path], dict[str, OccupancyGrid]]:
+    if cfg.maps_dir is None:
+        folder = cfg.out / "maps"
+        write_dungeon_set(folder, cfg.count, seed=cfg.seed, progress=cfg.progress)
+        files = sorted(folder.glob("dungeon_*.png"))
+    else:
+        files = _map_files(cfg.maps_dir)
+    names = [p.name for p in files]
+    if len(set(names)) != len(names):
+        raise InputError("map file names must be unique")
+    grids = {p.name: load_map(p) for p in files}
+    return files, grids
+
+
+def _sample(cfg: BenchmarkConfig, files: list[Path], grids: dict[str, OccupancyGrid]) -> list[Query]:
+    rng = np.random.default_rng(cfg.seed)
+    queries = []
+    for p in files:
+        pairs = sample_queries(grids[p.name].free, cfg.queries_per_map, rng)
+        queries.extend(Query(p.name, i, s, g) for i, (s, g) in enumerate(pairs))
+    return queries
+
+
+# ---- planning (in worker processes) -----------------------------------------------------------------------
+
+_PLANNERS: dict[str, Planner] = {}
+
+
+def _init_worker(methods: tuple[str, ...], seed: int) -> None:
+    _PLANNERS.clear()
+    for m in methods:
+        _PLANNERS[m] = make_planner(m, PlannerOptions(seed=seed))
+
+
+def _finite(x: float) -> float | str:
+    return x if math.isfinite(x) else ("" if math.isnan(x) else repr(x))
+
+
+def _plan_map(map_path: Path, queries: list[Query]) -> list[tuple[dict[str, Any], np.ndarray | None]]:
+    """Every query of one map with every method; (CSV row, path (N, 2) row/col or None) pairs."""
+    grid = load_map(map_path)
+    labels, _ = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
+    res = grid.resolution_m
+    out: list[tuple[dict[str, Any], np.ndarray | None]] = []
+    for method, planner in _PLANNERS.items():
+        t = time.perf_counter()
+        try:
+            planner.prepare(grid)
+            build_err = None
+        except SkelNavError as exc:
+            build_err = f"build failed: {exc}"
+        build_ms = (time.perf_counter() - t) * 1e3
+        rm = planner.roadmap
+        for q in queries:
+            (sr, sc), (gr, gc) = q.start_rc, q.goal_rc
+            row: dict[str, Any] = {
+                "map": q.map_name, "query": q.index, "method": method, "start_x": sc, "start_y": sr,
+                "goal_x": gc, "goal_y": gr, "reachable": int(labels[sr, sc] == labels[gr, gc] != 0),
+                "build_ms": round(build_ms, 4),
+                "roadmap_vertices": rm.vertex_count if rm is not None else "",
+                "roadmap_edges": rm.edge_count if rm is not None else "",
+            }  # fmt: skip
+            path = None
+            t = time.perf_counter()
+            try:
+                if build_err is not None:
+                    raise NoPathError(build_err)
+                result = planner.plan(q.start_rc, q.goal_rc)
+                path = np.rint(np.asarray(result.path_rc, dtype=float)).astype(np.int64)
+                row.update(
+                    success=1, reason="", length_cells=result.length_px, length_m=result.length_px * res
+                )
+            except NoPathError as exc:
+                row.update(success=0, reason=exc.reason)
+            row["query_ms"] = round((time.perf_counter() - t) * 1e3, 4)
+            if path is not None:
+                xy = path[:, ::-1]
+                dense = densify_cells(xy)
+                row.update(n_vertices=len(xy), n_cells=len(dense))
+                for k, v in navigation_metrics(grid, xy, "paper").items():
+                    row[f"paper_{k}"] = _finite(v)
+                for k, v in navigation_metrics(grid, dense, "barn").items():
+                    row[f"barn_{k}"] = _finite(v)
+            out.append((row, path))
+    return out
+
+
+def _plan_all(
+    cfg: BenchmarkConfig, files: list[Path], queries: list[Query]
+) -> tuple[list[dict[str, Any]], list[np.ndarray | None], float]:
+    by_map: dict[str, list[Query]] = {}
+    for q in queries:
+        by_map.setdefault(q.map_name, []).append(q)
+    jobs = [(p, by_map[p.name]) for p in files if p.name in by_map]
+    results: dict[str, list[tuple[dict[str, Any], np.ndarray | None]]] = {}
+    bar = tqdm(total=len(jobs), desc="planning", unit="map", disable=not cfg.progress)
+    t0 = time.perf_counter()
+    if cfg.workers == 1:
+        _init_worker(cfg.methods, cfg.seed)
+        for p, qs in jobs:
+            results[p.name] = _plan_map(p, qs)
+            bar.update(1)
+    else:
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(cfg.workers, mp_context=ctx, initializer=_init_worker,
+                                 initargs=(cfg.methods, cfg.seed)) as pool:  # fmt: skip
+            futures = {pool.submit(_plan_map, p, qs): p.name for p, qs in jobs}
+            for fut in as_completed(futures):
+                results[futures[fut]] = fut.result()
+                bar.update(1)
+    wall_s = time.perf_counter() - t0
+    bar.close()
+    rows: list[dict[str, Any]] = []
+    paths: list[np.ndarray | None] = []
+    order = {m: i for i, m in enumerate(cfg.methods)}
+    for p, _ in jobs:
+        for row, path in sorted(results[p.name], key=lambda rp: (rp[0]["query"], order[rp[0]["method"]])):
+            rows.append(row)
+            paths.append(path)
+    return rows, paths, wall_s
+
+
+# ---- the run ---------------------------------------------------------------------------------------------
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]], columns: Sequence[str]) -> None:
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(columns), extrasaction="ignore", restval="")
+        w.writeheader()
+        w.writerows(rows)
+
+
+def _say(cfg: BenchmarkConfig, text: str) -> None:
+    if cfg.progress:
+        tqdm.write(text, file=sys.stderr)
+
+
+def run_benchmark(cfg: BenchmarkConfig) -> dict[str, Any]:
+    """Run the benchmark into ``cfg.out``; returns what it measured (rows, timings, file paths)."""
+    from ground_tools import coverage, report  # matplotlib only when it runs
+
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    files, grids = _prepare_maps(cfg)
+    queries = (
+        load_queries(cfg.queries_file, grids) if cfg.queries_file is not None else _sample(cfg, files, grids)
+    )
+    if not queries:
+        raise InputError("no queries: the maps have no free cells")
+    rows, paths, plan_wall_s = _plan_all(cfg, files, queries)
+    _say(cfg, f"planned {len(queries)} queries x {len(cfg.methods)} methods on {len(files)} maps "
+              f"in {plan_wall_s:.1f} s ({cfg.workers} workers)")  # fmt: skip
+    columns = list(QUERY_COLUMNS)
+    fly_wall_s = None
+    if cfg.fly:
+        from ground_tools import benchmark_fly
+
+        fly_wall_s = benchmark_fly.fly_rows(cfg, rows, paths, {p.name: p for p in files})
+        columns += list(benchmark_fly.FLIGHT_COLUMNS)
+        _say(cfg, f"flew {sum(1 for r in rows if r.get('flown') == 1)} paths in {fly_wall_s:.1f} s")
+    _write_csv(cfg.out / "queries.csv", rows, columns)
+    summary = report.summarize(rows, cfg.methods)
+    _write_csv(cfg.out / "summary.csv", summary, report.SUMMARY_COLUMNS)
+    cov_rows: list[dict[str, Any]] = []
+    if cfg.coverage_maps > 0:
+        cov_files = files[: cfg.coverage_maps]
+        cov_rows = coverage.coverage_table(
+            [(p.name, grids[p.name]) for p in cov_files], radii_m=cfg.coverage_radii_m, seed=cfg.seed,
+            progress=cfg.progress,
+        )  # fmt: skip
+        _write_csv(cfg.out / "coverage.csv", cov_rows, coverage.COVERAGE_COLUMNS)
+        coverage.draw_roadmaps(grids[cov_files[0].name], cfg.out / "roadmaps.png", seed=cfg.seed,
+                               title=cov_files[0].name)  # fmt: skip
+    timing = {"maps": len(files), "queries": len(queries), "planning_wall_s": plan_wall_s,
+              "flying_wall_s": fly_wall_s, "workers": cfg.workers}  # fmt: skip
+    md = report.markdown(summary, cfg.methods, coverage_rows=cov_rows, timing=timing)
+    (cfg.out / "summary.md").write_text(md)
+    report.boxplots(rows, cfg.methods, cfg.out / "boxplots.png", flown=cfg.fly)
+    return {"rows": rows, "summary": summary, "coverage": cov_rows, **timing}
+
+
+def _iter_summary_lines(result: dict[str, Any], methods: Sequence[str]) -> Iterator[str]:
+    for m in methods:
+        mine = [r for r in result["rows"] if r["method"] == m]
+        ok = sum(int(r["success"]) for r in mine)
+        yield f"{m:>11}: {ok}/{len(mine)} solved"
+
+
+def _handler(ns: argparse.Namespace) -> int:
+    cfg = from_args(BenchmarkConfig, ns)
+    result = run_benchmark(cfg)
+    for line in _iter_summary_lines(result, cfg.methods):
+        print(line)
+    print(
+        f"wrote {cfg.out / 'queries.csv'}, {cfg.out / 'summary.md'} "
+        f"(planning {result['planning_wall_s']:.1f} s)"
+    )
+    return 0
+
+
+def add_commands(sub: Any) -> None:
+    """Register ``benchmark`` on argparse subparsers."""
+    p = sub.add_parser(
+        "benchmark",
+        help="the paper's navigation experiment: plan (and fly) queries on many maps, Table 5",
+        description="Plan every query on every map with every method, judge the paths with the navigation "
+        "metrics (paper and BARN definitions), optionally fly them through vehicle_sim (docs/benchmark.md).",
+    )
+    add_arguments(p, BenchmarkConfig)
+    p.set_defaults(func=_handler)
