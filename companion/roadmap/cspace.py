@@ -360,25 +360,26 @@ class RobotSpace:
         mask = region & (d >= vals[lo])
         path, _ = grid_astar(mask, start_rc, goal_rc)
         along = d[path[:, 0], path[:, 1]]
-        i = int(np.argmin(along))
+        low = np.flatnonzero(along == along.min())
+        run_end = int(np.argmax(np.diff(np.append(low, low[-1] + 2)) > 1))  # the first run of lowest cells
+        i = int(low[run_end // 2])  # ... at its middle (a corridor's middle, not its mouth)
         r, c = int(path[i, 0]), int(path[i, 1])
         return (r, c), self._width_px(r, c)
 
     def _width_px(self, r: int, c: int) -> float:
-        """Passage width through cell (r, c): distance of its centre to the nearest occupied square, plus
-        the free run of a ray cast straight away from that square (sampled at 0.05 cells; an estimate for the
-        message, bounded by [2, 2 + 2/d] times the centre clearance d)."""
+        """Passage width through cell (r, c), cells: the distance d1 from its centre to the nearest occupied
+        square, plus the free run d2 of the ray cast straight away from that square's nearest point (exact
+        ray–square entry), with d2 taken within [d1, d1 + 1]: an estimate for the refusal's message."""
         occ = np.pad(self.grid.occupied, 1, constant_values=True)  # the outside counts as occupied
-        reach = int(math.ceil(float(self.clearance_px[r, c]) if self.clearance_px is not None else 0)) + 3
-        rr, cc = np.nonzero(occ[max(r + 1 - reach, 0) : r + 2 + reach, max(c + 1 - reach, 0) : c + 2 + reach])
-        rr = rr + max(r + 1 - reach, 0) - 1
-        cc = cc + max(c + 1 - reach, 0) - 1
-        dx = np.maximum(np.abs(cc - c) - 0.5, 0.0)
-        dy = np.maximum(np.abs(rr - r) - 0.5, 0.0)
-        dist = np.hypot(dx, dy)
+        assert self.clearance_px is not None
+        reach = int(math.ceil(float(self.clearance_px[r, c]))) + 4
+        r0, c0 = max(r + 1 - reach, 0), max(c + 1 - reach, 0)
+        rr, cc = np.nonzero(occ[r0 : r + 2 + reach, c0 : c + 2 + reach])
+        rr = (rr + r0 - 1).astype(np.float64)
+        cc = (cc + c0 - 1).astype(np.float64)
+        dist = _point_box(np.float64(c), np.float64(r), cc - 0.5, cc + 0.5, rr - 0.5, rr + 0.5)
         k = int(np.argmin(dist))
         d1 = float(dist[k])
-        # the nearest point of that square, and the unit vector away from it
         qx = float(np.clip(c, cc[k] - 0.5, cc[k] + 0.5))
         qy = float(np.clip(r, rr[k] - 0.5, rr[k] + 0.5))
         ux, uy = c - qx, r - qy
@@ -386,15 +387,18 @@ class RobotSpace:
         if norm == 0.0:
             return 0.0
         ux, uy = ux / norm, uy / norm
-        steps = np.arange(0.0, d1 + 1.0 + 1e-9, 0.05)
-        xs = c + steps * ux
-        ys = r + steps * uy
-        ci = np.floor(xs + 0.5).astype(np.int64) + 1
-        ri = np.floor(ys + 0.5).astype(np.int64) + 1
-        inside = (ri >= 0) & (ri < occ.shape[0]) & (ci >= 0) & (ci < occ.shape[1])
-        blocked = np.ones(steps.size, dtype=bool)
-        blocked[inside] = occ[ri[inside], ci[inside]]
-        d2 = float(steps[np.argmax(blocked)]) if blocked.any() else d1 + 1.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_lo, t_hi = np.full(rr.size, -np.inf), np.full(rr.size, np.inf)
+            for p, u, centre in ((float(c), ux, cc), (float(r), uy, rr)):
+                if abs(u) < 1e-12:
+                    outside = np.abs(centre - p) > 0.5
+                    t_lo[outside], t_hi[outside] = np.inf, -np.inf
+                    continue
+                ta, tb = (centre - 0.5 - p) / u, (centre + 0.5 - p) / u
+                t_lo = np.maximum(t_lo, np.minimum(ta, tb))
+                t_hi = np.minimum(t_hi, np.maximum(ta, tb))
+        hit = (t_lo <= t_hi) & (t_hi >= 0)
+        d2 = float(np.min(np.maximum(t_lo[hit], 0.0))) if hit.any() else d1 + 1.0
         return d1 + min(max(d2, d1), d1 + 1.0)
 
     def _robot(self) -> str:

@@ -117,8 +117,11 @@ class Roadmap:
         timings_ms: dict[str, float] | None = None,
         repair_report: dict[str, int] | None = None,
         region_labels: tuple[np.ndarray, int] | None = None,
+        robot_radius_m: float = 0.0,
     ) -> None:
         self.grid = grid
+        # The disc the roadmap was built for; ``grid`` is then its configuration space (roadmap.cspace).
+        self.robot_radius_m = float(robot_radius_m)
         self.vertices_rc = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
         self.edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
         self.method = method
@@ -308,6 +311,7 @@ class Roadmap:
             vertices_rc=self.vertices_rc,
             edges=self.edges,
             method=np.array(self.method),
+            robot_radius_m=np.array(self.robot_radius_m),
         )
 
     @classmethod
@@ -322,7 +326,15 @@ class Roadmap:
                     resolution_m=float(data["resolution_m"]),
                     origin_m=(float(data["origin_m"][0]), float(data["origin_m"][1])),
                 )
-                return cls(grid, data["vertices_rc"], data["edges"], method=str(data["method"]))
+                # files from before the robot radius was recorded were built for a point
+                radius = float(data["robot_radius_m"]) if "robot_radius_m" in data.files else 0.0
+                return cls(
+                    grid,
+                    data["vertices_rc"],
+                    data["edges"],
+                    method=str(data["method"]),
+                    robot_radius_m=radius,
+                )
         except (OSError, KeyError, ValueError) as exc:
             if isinstance(exc, MapFormatError):
                 raise

@@ -25,6 +25,7 @@ from companion.errors import InputError
 from companion.maps.grid import OccupancyGrid
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.roadmap.build import build_roadmap
+from companion.roadmap.cspace import RADIUS_TOL_PX, RobotSpace, check_radius_m
 from companion.roadmap.graph import DEFAULT_K, Roadmap, check_query
 from companion.roadmap.grid_astar import grid_astar
 from companion.roadmap.maprm import DEFAULT_SAMPLES, build_maprm
@@ -66,8 +67,16 @@ class PlannerOptions:
             "flag": "--model",
         },
     )
+    robot_radius_m: float = field(
+        default=0.0,
+        metadata={
+            "help": "plan for a disc of this radius, metres: no vertex, edge or step comes closer to an "
+            "obstacle (0: a point robot, the paper's experiment)"
+        },
+    )
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "robot_radius_m", check_radius_m(self.robot_radius_m, "--robot-radius-m"))
         if self.k < 1:
             raise InputError(f"k must be at least 1, got {self.k}")
         if self.maprm_samples < 1:
@@ -136,11 +145,15 @@ class _RoadmapPlanner:
         self.options = options
         self.method_id = self.name
         self.roadmap: Roadmap | None = None
+        self.space: RobotSpace | None = None
 
     def _build(self, grid: OccupancyGrid) -> Roadmap:
         raise NotImplementedError
 
     def prepare(self, grid: OccupancyGrid, *, roadmap_file: Path | None = None) -> dict[str, float]:
+        t = time.perf_counter()
+        self.space = space = RobotSpace(grid, self.options.robot_radius_m)  # the roadmap's free space
+        t_cspace = {"cspace": (time.perf_counter() - t) * 1e3} if space.radius_px > 0 else {}
         if roadmap_file is not None and roadmap_file.exists():
             t = time.perf_counter()
             rm = Roadmap.load(roadmap_file)
@@ -148,12 +161,20 @@ class _RoadmapPlanner:
                 raise InputError(
                     f"roadmap {roadmap_file} was built with {rm.method!r}, not {self.method_id!r}"
                 )
-            if rm.grid.shape != grid.shape or not np.array_equal(rm.grid.free, grid.free):
+            radius = self.options.robot_radius_m
+            if abs(rm.robot_radius_m - radius) > RADIUS_TOL_PX * grid.resolution_m:
+                raise InputError(
+                    f"roadmap {roadmap_file} was built for a robot radius of {rm.robot_radius_m:g} m, "
+                    f"not {radius:g} m"
+                )
+            if rm.grid.shape != grid.shape or not np.array_equal(rm.grid.free, space.cgrid.free):
                 raise InputError(f"roadmap {roadmap_file} was built for another map")
             self.roadmap = rm
-            return {"roadmap_load": (time.perf_counter() - t) * 1e3}
-        rm = self._build(grid)
+            return {**t_cspace, "roadmap_load": (time.perf_counter() - t) * 1e3}
+        rm = self._build(space.cgrid)
         rm.method = self.method_id
+        rm.robot_radius_m = self.options.robot_radius_m
+        rm.timings_ms = {**t_cspace, **rm.timings_ms}
         self.roadmap = rm
         if roadmap_file is not None:
             rm.save(roadmap_file)
@@ -163,6 +184,8 @@ class _RoadmapPlanner:
         if self.roadmap is None:
             raise RuntimeError("prepare(grid) must be called before plan()")
         rm = self.roadmap
+        if self.space is not None:
+            self.space.check_query(start_rc, goal_rc)  # a disc's own refusals, with the reason
         found = rm.query(start_rc, goal_rc)
         result = PlanResult(
             self.name, found.path_rc, found.length_px, dict(found.timings_ms), rm.vertex_count, rm.edge_count
@@ -217,18 +240,24 @@ class GridAStarPlanner:
         self.method_id = self.name
         self.roadmap: Roadmap | None = None
         self.grid: OccupancyGrid | None = None
+        self.space: RobotSpace | None = None
         self._labels = np.zeros((0, 0), dtype=np.int32)
 
     def prepare(self, grid: OccupancyGrid, *, roadmap_file: Path | None = None) -> dict[str, float]:
-        """Label the free regions (a query across two fails at once); ``roadmap_file`` is ignored."""
-        self.grid = grid
-        self._labels, _ = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
-        return {}
+        """Inflate the map for the robot's radius and label the free regions (a query across two fails at
+        once); ``roadmap_file`` is ignored."""
+        t = time.perf_counter()
+        self.space = RobotSpace(grid, self.options.robot_radius_m)
+        self.grid = self.space.cgrid  # A* searches the free space of the disc's centre
+        self._labels, _ = free_regions(self.grid.free, connectivity=PATH_CONNECTIVITY)
+        return {"cspace": (time.perf_counter() - t) * 1e3} if self.space.radius_px > 0 else {}
 
     def plan(self, start_rc: tuple[int, int], goal_rc: tuple[int, int]) -> PlanResult:
         if self.grid is None:
             raise RuntimeError("prepare(grid) must be called before plan()")
         t = time.perf_counter()
+        if self.space is not None:
+            self.space.check_query(start_rc, goal_rc)
         check_query(self.grid, self._labels, start_rc, goal_rc)
         path, length = grid_astar(self.grid.free, start_rc, goal_rc)
         timings = {"search": (time.perf_counter() - t) * 1e3}
