@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import random
+import select
 import socket
 import subprocess
 import sys
@@ -15,6 +16,15 @@ from pathlib import Path
 os.environ["MAVLINK20"] = "1"  # pymavlink picks MAVLink 2 dialects only when this is set before import
 
 from pymavlink import mavutil  # noqa: E402
+
+from companion.mavlink.mission_client import encode_mission_item  # noqa: E402
+from companion.mavlink.mission_items import (  # noqa: E402
+    MAV_CMD_NAV_WAYPOINT,
+    MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+    ned_mission_item,
+)
+
+_ENCODER = mavutil.mavlink.MAVLink(None)  # builds unpacked messages; each send packs them on its own link
 
 REPO = Path(__file__).resolve().parents[2]
 HOME = (-35.363261, 149.165230, 584.0)
@@ -136,10 +146,27 @@ class Gcs:
             with self._lock:  # parse what has arrived; wait outside the lock, so the heartbeat thread gets it
                 m = self.conn.recv_match(type=mtype, blocking=False)
             if m is None:
-                time.sleep(min(left, 0.005))
+                self._wait_readable(min(left, 0.1))
                 continue
             if cond is None or cond(m):
                 return m
+
+    def _wait_readable(self, timeout_s: float) -> None:
+        """Until the link's socket has data (or ``timeout_s``): a blocking wait that holds no lock."""
+        fd = getattr(self.conn, "fd", None)
+        if fd is None:
+            time.sleep(min(timeout_s, 0.005))
+            return
+        select.select([fd], [], [], timeout_s)
+
+    def drain(self, max_messages: int = 100_000) -> int:
+        """Read and drop what is queued on the link now; the count. A socket left unread for seconds fills
+        up with telemetry, and the kernel then drops new datagrams, replies included."""
+        n = 0
+        with self._lock:
+            while n < max_messages and self.conn.recv_match(blocking=False) is not None:
+                n += 1
+        return n
 
     def wait_heartbeat(self, timeout_s: float = 10.0) -> object:
         hb = self.wait("HEARTBEAT", timeout_s=timeout_s, cond=lambda m: m.get_srcComponent() == 1)
@@ -168,32 +195,18 @@ def ned_item(
     east_m: float,
     alt_m: float,
     *,
-    command: int = 16,
-    frame: int = 6,
+    command: int = MAV_CMD_NAV_WAYPOINT,
+    frame: int = MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
     hold_s: float = 0.0,
     radius_m: float = 1.0,
 ) -> object:
-    """A MISSION_ITEM_INT at a point given in metres from HOME (for pymavlink's mission_item_int_send)."""
-    import pymap3d
-
-    lat, lon, _ = pymap3d.ned2geodetic(north_m, east_m, 0.0, *HOME)
-    return mavutil.mavlink.MAVLink_mission_item_int_message(
-        1,
-        1,
-        seq,
-        frame,
-        command,
-        1 if seq == 0 else 0,
-        1,
-        hold_s,
-        radius_m,
-        0.0,
-        float("nan"),
-        int(round(lat * 1e7)),
-        int(round(lon * 1e7)),
-        alt_m,
-        0,
-    )
+    """A MISSION_ITEM_INT to (1, 1) at a point given in metres from HOME (for ``gcs.mav.send``), built by the
+    companion's mission code."""
+    item = ned_mission_item(
+        seq, north_m, east_m, alt_m, home_geo=HOME, command=command, frame=frame, hold_s=hold_s,
+        radius_m=radius_m,
+    )  # fmt: skip
+    return encode_mission_item(_ENCODER, item=item, target=(1, 1))
 
 
 def upload(gcs: Gcs, items: list, *, timeout_s: float = 10.0) -> int:
