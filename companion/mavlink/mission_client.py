@@ -27,7 +27,13 @@ from companion.errors import SkelNavError
 from companion.mavlink.link import MavLink, mavlink
 from companion.mavlink.mission_items import MissionItem
 
-__all__ = ["MissionClient", "MissionError", "MISSION_RESULT_NAMES", "MissionProtocolTiming"]
+__all__ = [
+    "MissionClient",
+    "MissionError",
+    "MISSION_RESULT_NAMES",
+    "MissionProtocolTiming",
+    "encode_mission_item",
+]
 
 MISSION_RESULT_NAMES = {
     k: v.name for k, v in mavlink.enums["MAV_MISSION_RESULT"].items() if "ENUM_END" not in v.name
@@ -58,7 +64,11 @@ class MissionProtocolTiming:
             raise ValueError(f"mission retries must be in 0..100, got {self.retries!r}")
 
 
-def _encode_item(mav, *, item: MissionItem, target: tuple[int, int]):  # -> MAVLink_mission_item_int_message
+def encode_mission_item(
+    mav, *, item: MissionItem, target: tuple[int, int]
+):  # -> MAVLink_mission_item_int_message
+    """``item`` as a MISSION_ITEM_INT to ``target`` (system, component), built by pymavlink object ``mav``
+    (a connection's ``.mav``, or the dialect module itself for an unpacked message)."""
     return mav.mission_item_int_encode(
         target[0],
         target[1],
@@ -148,7 +158,7 @@ class _Upload:
             if not 0 <= seq < self.n:
                 return
             self.highest = max(self.highest, seq)
-            self._last = functools.partial(_encode_item, item=self.items[seq], target=self.target)
+            self._last = functools.partial(encode_mission_item, item=self.items[seq], target=self.target)
             last = self._last
         self.link.send(last)
 

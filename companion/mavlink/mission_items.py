@@ -19,11 +19,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import pymap3d
 from pymavlink.dialects.v20 import common as _mav
 
 __all__ = [
     "MissionItem",
     "path_mission",
+    "ned_mission_item",
     "first_waypoint_seq",
     "END_ACTIONS",
     "MAV_CMD_NAV_WAYPOINT",
@@ -34,6 +36,7 @@ __all__ = [
     "MAV_FRAME_GLOBAL",
     "MAV_FRAME_GLOBAL_RELATIVE_ALT",
     "MAV_FRAME_MISSION",
+    "MAV_FRAME_GLOBAL_RELATIVE_ALT_INT",
 ]
 
 MAV_CMD_NAV_WAYPOINT = _mav.MAV_CMD_NAV_WAYPOINT  # 16
@@ -44,6 +47,7 @@ MAV_CMD_DO_CHANGE_SPEED = _mav.MAV_CMD_DO_CHANGE_SPEED  # 178
 MAV_FRAME_GLOBAL = _mav.MAV_FRAME_GLOBAL  # 0: altitude above mean sea level
 MAV_FRAME_GLOBAL_RELATIVE_ALT = _mav.MAV_FRAME_GLOBAL_RELATIVE_ALT  # 3: altitude above home
 MAV_FRAME_MISSION = _mav.MAV_FRAME_MISSION  # 2: no position
+MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = _mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT  # 6: frame 3's (deprecated) twin
 _SPEED_TYPE_GROUND = 1  # DO_CHANGE_SPEED param1
 
 #: What ends a path's mission: land at the last waypoint, return to launch, or hold at the last waypoint.
@@ -100,6 +104,28 @@ class MissionItem:
                 )
             )
         )
+
+
+def ned_mission_item(
+    seq: int,
+    north_m: float,
+    east_m: float,
+    alt_m: float,
+    *,
+    home_geo: tuple[float, float, float],
+    command: int = MAV_CMD_NAV_WAYPOINT,
+    frame: int = MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    hold_s: float = 0.0,
+    radius_m: float = 0.0,
+    yaw_deg: float = math.nan,
+) -> MissionItem:
+    """One item at ``north_m``, ``east_m`` from ``home_geo`` (lat_deg, lon_deg, alt_msl_m), ``alt_m`` in
+    ``frame``'s reference; ``current`` is 1 for seq 0 (as ground stations send it)."""
+    lat, lon, _ = pymap3d.ned2geodetic(north_m, east_m, 0.0, *home_geo)
+    return MissionItem(
+        seq, frame, command, param1=hold_s, param2=radius_m, param4=yaw_deg, lat_deg=float(lat),
+        lon_deg=float(lon), alt_m=alt_m, current=1 if seq == 0 else 0,
+    )  # fmt: skip
 
 
 def first_waypoint_seq() -> int:
