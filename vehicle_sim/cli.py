@@ -69,13 +69,22 @@ def parse_args(argv: list[str] | None) -> SimConfig:
 
 
 def run(cfg: SimConfig, *, stop: threading.Event | None = None) -> int:
-    """Run until SIGINT/SIGTERM, ``stop`` or ``cfg.duration_s``; returns the exit code (0)."""
+    """Run until SIGINT/SIGTERM, ``stop`` or ``cfg.duration_s``; returns the exit code (0).
+
+    A ``stop`` set from another thread is seen within one frame (20 ms of simulated time) or at the next
+    inbound message; the signals stop it at once.
+    """
     logging.basicConfig(level=cfg.log_level.upper(), format="vehicle_sim %(levelname)s %(name)s: %(message)s")
     stop = stop if stop is not None else threading.Event()
+    sim = Simulation(cfg)
+
+    def stop_now(*_: object) -> None:
+        stop.set()
+        sim.wake()
+
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda *_: stop.set())
-    sim = Simulation(cfg)
+            signal.signal(sig, stop_now)
     sim.open()
     print(
         f"vehicle_sim: ready, system {cfg.system_id}, links {', '.join(cfg.mavlink)}, "

@@ -1,9 +1,12 @@
 """The vehicle's MAVLink 2 endpoint: links, telemetry streams, commands, mission and parameter protocols.
 
-Threads: the transport's receive thread parses bytes into messages (per-link codec, under the link's lock)
-and puts them on :attr:`MavlinkServer.inbox`; the simulation thread drains the inbox each frame
-(:meth:`process_inbox`) and sends replies and streams (:meth:`tick`). Nothing inbound can raise out of a
-handler: a malformed or out-of-range message is answered with the right NACK and counted.
+Threads: the transport's receive thread parses bytes into messages (per-link codec, under the link's lock),
+puts them on :attr:`MavlinkServer.inbox` and calls ``on_inbox`` (the simulation's wake-up). Everything else
+runs on the simulation thread: it drains the inbox at the start of each frame (:meth:`process_inbox`) and,
+woken by ``on_inbox``, between frames (:meth:`serve`: the replies go out within a millisecond, simulated
+time stands still); after each frame it sends events and streams (:meth:`tick`). So the vehicle and this
+server have a single writer and need no lock. Nothing inbound can raise out of a handler: a malformed or
+out-of-range message is answered with the right NACK and counted.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ import logging
 import math
 import queue
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from vehicle_sim import mavlink_codec as codec_mod
@@ -93,8 +97,10 @@ class MavlinkServer:
         signing_key: bytes | None,
         mission_timeout_s: float = 1.5,
         mission_retries: int = 5,
+        on_inbox: Callable[[], None] | None = None,
     ) -> None:
         self.vehicle = vehicle
+        self._on_inbox = on_inbox
         self.system_id = system_id
         self.component_id = component_id
         self.signing_key = signing_key
@@ -153,6 +159,8 @@ class MavlinkServer:
             else:
                 valid = True
                 self.inbox.put((link, m))
+        if valid and self._on_inbox is not None:
+            self._on_inbox()
         return valid
 
     # -- sending --------------------------------------------------------------------------------------------
@@ -181,23 +189,19 @@ class MavlinkServer:
                 self.stats.handler_errors += 1
                 log.exception("error handling %s", msg.get_type())
 
+    def serve(self, wall_s: float) -> None:
+        """Between frames: handle the inbox and send the autopilot's events and any new mission progress now
+        (simulated time does not move; the streams wait for the next :meth:`tick`)."""
+        self.process_inbox(wall_s)
+        self._send_events()
+        self._report_mission()
+
     def tick(self, wall_s: float) -> None:
         """After a frame: autopilot events, mission retransmissions, due streams."""
-        ap = self.vehicle.autopilot
-        for ev in ap.events:
-            if isinstance(ev, ItemReached):
-                self._broadcast(M.MAVLink_mission_item_reached_message(ev.seq))
-            elif isinstance(ev, StatusText):
-                self._broadcast(encode_statustext(ev.severity, ev.text))
-        ap.events.clear()
+        self._send_events()
         self._emit(self.missions.poll(wall_s))
         now = self.vehicle.t_s
-        snap: Snapshot | None = None
-        report = (ap.runner.current_seq, int(ap.runner.state))
-        if report != self._last_mission_report:
-            self._last_mission_report = report
-            snap = self.snapshot()
-            self._broadcast(encode_stream(M.MAVLINK_MSG_ID_MISSION_CURRENT, snap))
+        snap = self._report_mission()
         encoded: dict[int, mavlink.MAVLink_message] = {}  # each message built once per frame, packed per link
         hb = M.MAVLINK_MSG_ID_HEARTBEAT
         for link in list(self._links.values()):
@@ -215,6 +219,26 @@ class MavlinkServer:
                     if msg is None:
                         msg = encoded[mid] = encode_stream(mid, snap)
                     self._send(link, msg)
+
+    def _send_events(self) -> None:
+        ap = self.vehicle.autopilot
+        for ev in ap.events:
+            if isinstance(ev, ItemReached):
+                self._broadcast(M.MAVLink_mission_item_reached_message(ev.seq))
+            elif isinstance(ev, StatusText):
+                self._broadcast(encode_statustext(ev.severity, ev.text))
+        ap.events.clear()
+
+    def _report_mission(self) -> Snapshot | None:
+        """MISSION_CURRENT to every link when the current item or the mission state changed (the snapshot)."""
+        runner = self.vehicle.autopilot.runner
+        report = (runner.current_seq, int(runner.state))
+        if report == self._last_mission_report:
+            return None
+        self._last_mission_report = report
+        snap = self.snapshot()
+        self._broadcast(encode_stream(M.MAVLINK_MSG_ID_MISSION_CURRENT, snap))
+        return snap
 
     def snapshot(self) -> Snapshot:
         s = self.stats

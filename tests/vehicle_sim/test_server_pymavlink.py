@@ -358,3 +358,22 @@ def test_guided_fly_to_by_mission_item_and_reposition(sim_gcs: Gcs) -> None:
     ack = sim_gcs.wait("COMMAND_ACK", cond=lambda m: m.command == M.MAV_CMD_DO_REPOSITION)
     assert ack.result == M.MAV_RESULT_UNSUPPORTED
     assert sim_gcs.wait_heartbeat().custom_mode == 4
+
+
+def test_protocol_requests_are_answered_between_frames(start_sim, gcs_factory) -> None:
+    # Regression: the inbox was drained once per 20 ms autopilot frame, so an upload took 20 ms per item
+    # (50 items: 1 s). Now the simulation thread answers as messages arrive: ~0.2 ms per item measured.
+    port = free_port()
+    start_sim("--mavlink", f"udpin:127.0.0.1:{port}", "--speedup", "1")
+    gcs = gcs_factory(f"udpout:127.0.0.1:{port}")
+    gcs.wait_heartbeat()
+    items = [ned_item(i, 2.0 * i, 0.0, 10.0) for i in range(50)]
+    t0 = time.monotonic()
+    assert upload(gcs, items) == M.MAV_MISSION_ACCEPTED
+    upload_s = time.monotonic() - t0
+    assert upload_s < 0.5, f"50-item upload took {upload_s:.3f} s (one frame per item would be 1 s)"
+    t0 = time.monotonic()
+    for _ in range(20):  # 20 round trips: each would wait for a frame (10 ms on average) if drained per frame
+        assert gcs.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == 0
+    assert time.monotonic() - t0 < 0.2
+    assert len(download(gcs)) == 50

@@ -41,6 +41,7 @@ def test_signed_link(start_sim, gcs_factory, tmp_path: Path) -> None:
         )
         assert g.wait("COMMAND_ACK", timeout_s=1.5) is None  # dropped: no reply, no telemetry either
         assert g.wait("HEARTBEAT", timeout_s=0.5) is None
+    good.drain()  # unread for ~4 s: its full socket buffer would drop the ACK below (which comes within 1 ms)
     assert not good.wait_heartbeat().base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED  # nobody armed it
 
     assert good.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0  # the signed client may
