@@ -49,6 +49,7 @@ __all__ = [
 SQRT2 = math.sqrt(2.0)
 # Forward half of the 8-neighbourhood in raster order (the graph is undirected): E, SW, S, SE.
 _FORWARD = ((0, 1), (1, -1), (1, 0), (1, 1))
+_SPARSE_SHARE = 8  # a graph from the cell list when the cells fill less than 1/8 of their box
 _GROWTH = 2.0  # bound growth per retry of nearest_path / shortest_path
 
 
@@ -219,11 +220,19 @@ def spanning_paths(
     if np.unique(np.asarray(groups)).size < 2:
         return []
     ok = np.asarray(passable, dtype=bool)
+    h, w = ok.shape
+    cells = np.flatnonzero(ok)
     box = _box(ok)
     r0, c0 = box[0].start, box[1].start
-    cost = None if cell_cost is None else cell_cost[box]
-    g = grid_graph(ok[box], cell_cost=cost, corner_cutting=corner_cutting)
-    bw = g.shape[1]
+    bh, bw = box[0].stop - r0, box[1].stop - c0
+    if cells.size * _SPARSE_SHARE < bh * bw:  # a sparse domain: no array of the box's size
+        cost = None if cell_cost is None else np.asarray(cell_cost).reshape(-1)[cells]
+        g = cells_graph((h, w), cells, cell_cost=cost, corner_cutting=corner_cutting)
+        r0 = c0 = 0
+        bw = w
+    else:
+        cost = None if cell_cost is None else cell_cost[box]
+        g = grid_graph(ok[box], cell_cost=cost, corner_cutting=corner_cutting)
     paths = _spanning(g, (src_rc[:, 0] - r0) * bw + (src_rc[:, 1] - c0), groups, links=links)
     return [np.stack([f // bw + r0, f % bw + c0], axis=1) for f in paths]
 

@@ -15,10 +15,11 @@ from __future__ import annotations
 
 import numpy as np
 from scipy import ndimage
+from scipy.cluster.hierarchy import DisjointSet
 from scipy.spatial import cKDTree
 
 from companion.roadmap.collision import segments_collide
-from companion.roadmap.components import UnionFind, component_ids
+from companion.roadmap.components import component_ids
 from companion.roadmap.gridpaths import spanning_paths
 
 __all__ = ["repair_roadmap"]
@@ -72,9 +73,7 @@ def repair_roadmap(
     broken = regions[per_region > 1]
     if broken.size == 0:
         return v_arr, e_arr, report
-    uf = UnionFind(len(v_arr))
-    _, representative, of_comp = np.unique(comp, return_index=True, return_inverse=True)
-    uf.parent = representative[of_comp].tolist()  # the components as a union-find forest, one level deep
+    new_labels: list[int] = []  # the component label of each grid-bridge vertex, in id order
     new_edges: list[tuple[int, int]] = []
     vertex_at = np.full(free.shape, -1, dtype=np.int64)  # vertex id of each cell, -1 for none
     vertex_at[v_arr[:, 0], v_arr[:, 1]] = np.arange(len(v_arr))
@@ -98,15 +97,18 @@ def repair_roadmap(
         order = np.argsort(dd, kind="stable")
         src, dst = src[order], dst[order]
         ok = ~segments_collide(occupied, xy[src], xy[dst]) if src.size else np.zeros(0, dtype=bool)
+        # Kruskal over the components, shortest first.
+        region_labels = comp[idx]
+        names = np.unique(region_labels)
+        joined = DisjointSet(names.tolist())
         for a, b in zip(src[ok].tolist(), dst[ok].tolist(), strict=True):
-            if uf.union(a, b):
+            if joined.merge(int(comp[a]), int(comp[b])):
                 new_edges.append((min(a, b), max(a, b)))
                 report["straight_bridges"] += 1
         # What straight segments could not join: grid paths, in rounds of one multi-source pass over the
         # region each (every component's cheapest link to another, Borůvka's rounds; a later round also
         # starts from the cells of the earlier rounds' bridges).
-        region_ids = idx.tolist()
-        roots = np.array([uf.find(i) for i in region_ids], dtype=np.int64)
+        roots = _roots(joined, names, region_labels)
         if np.all(roots == roots[0]):
             continue
         box = boxes[region - 1]
@@ -129,15 +131,18 @@ def repair_roadmap(
                 n_vertices += int(new.sum())
                 vertex_at[cells[new, 0], cells[new, 1]] = ids[new]
                 added.append(cells[new])
-                uf.parent.extend(ids[new].tolist())
-                region_ids.extend(ids[new].tolist())
+                ends = [
+                    int(comp[i]) if i < len(comp) else new_labels[i - len(comp)] for i in (ids[0], ids[-1])
+                ]
+                joined.merge(*ends)
+                new_labels.extend([ends[0]] * int(new.sum()))
+                region_labels = np.concatenate([region_labels, np.full(int(new.sum()), ends[0])])
                 local = np.concatenate([local, path[new]])
                 report["grid_bridge_vertices"] += int(new.sum())
-                for a, b in zip(ids[:-1].tolist(), ids[1:].tolist(), strict=True):
-                    new_edges.append((min(a, b), max(a, b)))
-                    uf.union(a, b)
+                steps = np.sort(np.stack([ids[:-1], ids[1:]], axis=1), axis=1)
+                new_edges.extend((a, b) for a, b in steps.tolist())
                 report["grid_bridges"] += 1
-            roots = np.array([uf.find(i) for i in region_ids], dtype=np.int64)
+            roots = _roots(joined, names, region_labels)
             if np.all(roots == roots[0]) or (whole and not paths):
                 break
             if not paths:
@@ -145,6 +150,12 @@ def repair_roadmap(
     all_edges = np.concatenate([e_arr, np.asarray(new_edges, dtype=np.int64).reshape(-1, 2)])
     v_all = np.concatenate([v_arr, *added]) if added else v_arr
     return v_all, np.unique(all_edges, axis=0), report
+
+
+def _roots(joined: DisjointSet, names: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """The joined set (as a component label) of each of ``labels``, int (N,); ``names`` sorted unique."""
+    root = np.array([joined[int(n)] for n in names.tolist()], dtype=np.int64)
+    return root[np.searchsorted(names, labels)]
 
 
 def _bridge_domain(
@@ -173,17 +184,26 @@ def _bridge_domain(
 
 def _most_open_cells(free: np.ndarray, labels: np.ndarray, regions: np.ndarray) -> np.ndarray:
     """The cell of each region farthest from every non-free cell (Euclidean), the first in raster order
-    among equals: int (len(regions), 2)."""
+    among equals: int (len(regions), 2).
+
+    Each region's distances come from its bounding box grown by one cell: walking from a region cell
+    along its row or column stays in the region up to a non-free cell inside that box (or the map's
+    edge, beyond which nothing lies), and that cell is at least as near as any non-free cell outside it.
+    """
     import cv2
 
-    # OpenCV's exact (Felzenszwalb) transform, 10x faster than scipy's; values float32.
-    dist = cv2.distanceTransform(free.view(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    wanted = np.zeros(int(labels.max()) + 1, dtype=bool)
-    wanted[regions] = True
-    flat = np.flatnonzero(wanted[labels.reshape(-1)])
-    lab = labels.reshape(-1)[flat]
-    order = np.lexsort((flat, -dist.reshape(-1)[flat], lab))  # per region: farthest first, then raster order
-    first = order[np.r_[True, lab[order][1:] != lab[order][:-1]]]
-    pick = dict(zip(lab[first].tolist(), flat[first].tolist(), strict=True))
-    cells = np.array([pick[int(r)] for r in regions], dtype=np.int64)
-    return np.stack([cells // free.shape[1], cells % free.shape[1]], axis=1)
+    h, w = free.shape
+    boxes = ndimage.find_objects(labels)
+    out = np.zeros((len(regions), 2), dtype=np.int64)
+    for i, region in enumerate(regions.tolist()):
+        rows, cols = boxes[region - 1]
+        r0, c0 = max(rows.start - 1, 0), max(cols.start - 1, 0)
+        box = (slice(r0, min(rows.stop + 1, h)), slice(c0, min(cols.stop + 1, w)))
+        # OpenCV's exact (Felzenszwalb) transform, float32, the same values as on the whole map.
+        dist = cv2.distanceTransform(
+            np.ascontiguousarray(free[box]).view(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE
+        )
+        dist[labels[box] != region] = -1.0
+        r, c = np.unravel_index(int(np.argmax(dist)), dist.shape)  # the first maximum in raster order
+        out[i] = (r0 + r, c0 + c)
+    return out
