@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
@@ -20,7 +21,7 @@ from companion.cli_args import add_arguments, from_args
 from companion.errors import InputError
 from companion.learning.card import model_card_entry, write_model_card
 from companion.learning.config import load_config
-from companion.learning.dataset import load_dataset, make_dataset
+from companion.learning.dataset import NAV_COUNT, SOURCES, load_dataset, make_dataset
 from companion.learning.evaluate import EvalOptions, evaluate_maps, format_report, load_map_folder
 from companion.maps.dungeon import generate_dungeons
 from companion.maps.grid import PAPER_RESOLUTION_M
@@ -30,9 +31,39 @@ from companion.skeleton.base import Skeletonizer, get_skeletonizer
 from companion.skeleton.inference import OnnxSkelUnet
 from companion.skeleton.skelunet import DEFAULT_MODEL_PATH, SkelUnetSkeletonizer
 
-__all__ = ["add_commands", "run_dataset_make", "run_train", "run_eval", "run_skeleton", "run_export"]
+__all__ = [
+    "add_commands",
+    "DatasetMakeConfig",
+    "run_dataset_make",
+    "run_train",
+    "run_eval",
+    "run_skeleton",
+    "run_export",
+]
 
 SKELETON_METHODS = ("skelunet", "zhang-suen", "medial-axis")
+
+
+@dataclass(frozen=True, kw_only=True)
+class DatasetMakeConfig:
+    """``dataset make``; its flags come from these fields."""
+
+    count: int = field(metadata={"help": "maps in the train+test pool (the paper: 12500)"})
+    seed: int = field(metadata={"help": "seed of the dungeon generator"})
+    out: Path = field(metadata={"help": "output folder"})
+    nav_count: int = field(default=NAV_COUNT, metadata={"help": "unseen navigation maps"})
+    source: str = field(
+        default="dungeon",
+        metadata={
+            "help": "dungeon: the paper's generator; indoor: half dungeons, half other indoor families",
+            "choices": SOURCES,
+        },
+    )
+    progress: bool = field(default=True, metadata={"help": "no progress bar", "flag": "--no-progress"})
+
+    def __post_init__(self) -> None:
+        if self.count < 2:
+            raise InputError(f"--count must be >= 2, got {self.count}")
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
@@ -41,17 +72,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     mk = ds_sub.add_parser(
         "make", help="generate dungeon maps + Zhang-Suen targets (80/20 split, 250 nav maps)"
     )
-    mk.add_argument("--count", type=int, required=True, help="maps in the train+test pool (the paper: 12500)")
-    mk.add_argument("--seed", type=int, required=True, help="seed of the dungeon generator")
-    mk.add_argument("--out", type=Path, required=True, help="output folder")
-    mk.add_argument("--nav-count", type=int, default=250, help="unseen navigation maps (default 250)")
-    mk.add_argument(
-        "--source",
-        choices=("dungeon", "indoor"),
-        default="dungeon",
-        help="dungeon: the paper's generator (default); indoor: half dungeons, half other indoor families",
-    )
-    mk.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_arguments(mk, DatasetMakeConfig)
     mk.set_defaults(func=run_dataset_make)
 
     tr = sub.add_parser("train", help="train SkelUnet (configs/skelunet.toml)")
@@ -105,16 +126,14 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def run_dataset_make(args: argparse.Namespace) -> int:
-
-    if args.count < 2:
-        raise InputError(f"--count must be >= 2, got {args.count}")
+    cfg = from_args(DatasetMakeConfig, args)
     path = make_dataset(
-        args.out,
-        count=args.count,
-        seed=args.seed,
-        nav_count=args.nav_count,
-        source=args.source,
-        progress=not args.no_progress,
+        cfg.out,
+        count=cfg.count,
+        seed=cfg.seed,
+        nav_count=cfg.nav_count,
+        source=cfg.source,
+        progress=cfg.progress,
     )
     meta = json.loads((path.parent / "dataset.json").read_text())
     print(f"wrote {path} (train {meta['train']}, test {meta['test']}, val {meta['val']}, nav {meta['nav']})")
@@ -122,7 +141,6 @@ def run_dataset_make(args: argparse.Namespace) -> int:
 
 
 def run_train(args: argparse.Namespace) -> int:
-
     cfg = load_config(args.config)
     changes: dict[str, object] = {}
     if args.arch is not None:
@@ -208,7 +226,6 @@ def _model_path(path: Path | None) -> Path:
 
 
 def run_eval(args: argparse.Namespace) -> int:
-
     thresholds = tuple(sorted({*EvalOptions().thresholds, float(args.threshold)}))
     opts = from_args(EvalOptions, args, thresholds=thresholds)
     runner = OnnxSkelUnet(_model_path(args.model))
