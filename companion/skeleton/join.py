@@ -19,6 +19,7 @@ __all__ = ["join_fragments"]
 _END_REACH_PX = 8  # the second pass also searches within this many cells (chessboard) of loose ends
 # The later passes search within this many cells of the pieces still apart (doubled until joined).
 _SEARCH_RADIUS_PX = 32
+_DILATE_MAX_PX = 64  # up to this radius the search area hugs the pieces (a dilation), beyond: their boxes
 
 
 def join_fragments(
@@ -120,8 +121,9 @@ def join_fragments(
 def _around_minor_pieces(
     s_lab: np.ndarray, comp_region: np.ndarray, split: np.ndarray, radius: int
 ) -> tuple[np.ndarray, bool]:
-    """Mask bool (H, W) of the boxes, grown by ``radius``, around every piece of a split region but the
-    region's largest (the others only have to reach it), and whether it is the whole grid."""
+    """Mask bool (H, W) of the cells within ``radius`` (chessboard; beyond ``_DILATE_MAX_PX`` the pieces'
+    bounding boxes grown by it) of every piece of a split region but the region's largest (the others
+    only have to reach it), and whether it is the whole grid."""
     h, w = s_lab.shape
     if radius >= max(h, w):
         return np.ones((h, w), dtype=bool), True
@@ -144,7 +146,16 @@ def _around_minor_pieces(
     biggest = np.zeros(int(comp_region.max()) + 1, dtype=np.int64)
     by_size = np.argsort(size, kind="stable")
     biggest[region[by_size]] = label[by_size]  # the last write per region is its largest piece
-    for i in np.flatnonzero(biggest[region] != label).tolist():
+    minor = np.flatnonzero(biggest[region] != label)
+    if radius <= _DILATE_MAX_PX:  # the cells within radius of the minor pieces themselves
+        import cv2
+
+        is_minor = np.zeros(int(piece.max()) + 1, dtype=bool)
+        is_minor[label[minor]] = True
+        mask.reshape(-1)[cells[is_minor[piece]]] = True
+        side = 2 * radius + 1
+        return cv2.dilate(mask.view(np.uint8), np.ones((side, side), np.uint8)).view(bool), False
+    for i in minor.tolist():  # wider: their bounding boxes grown by radius
         mask[
             max(int(r_lo[i]) - radius, 0) : int(r_hi[i]) + radius + 1,
             max(int(c_lo[i]) - radius, 0) : int(c_hi[i]) + radius + 1,
