@@ -205,3 +205,33 @@ def test_links_nearest_and_cheapest() -> None:
     nearest = spanning_paths(free, src, groups, links="nearest")
     assert sorted(path_cost(p) for p in nearest) == pytest.approx([4.0, 9.0])  # 0-1 and 2-3, not 1-2
     assert sorted(path_cost(p) for p in spanning_paths(free, src, groups)) == pytest.approx([4.0, 9.0, 16.0])
+
+
+def test_query_point_that_sees_no_vertex_walks_to_the_nearest_by_path() -> None:
+    """Roadmap._join's fallback: no vertex in sight, so a grid path leads to the vertex nearest by path
+    (here not the Euclidean-nearest one, which lies behind a wall)."""
+    from companion.maps.grid import OccupancyGrid
+    from companion.roadmap.graph import Roadmap
+
+    free = grid(
+        "###########",
+        "#.........#",
+        "#.#######.#",
+        "#.#.....#.#",
+        "#.#.###.#.#",
+        "#.#.#...#.#",
+        "#.#.#####.#",
+        "#.#.......#",
+        "###########",
+    )
+    g = OccupancyGrid(free=free, resolution_m=0.125, origin_m=(0.0, 0.0))
+    behind_wall, near_by_path = (7, 6), (3, 3)  # from (5, 6): 2 cells across the wall, but a long way round
+    rm = Roadmap(g, np.array([behind_wall, near_by_path]), np.zeros((0, 2), dtype=np.int64), method="test")
+    vertex, lead = rm._join((5, 6), int(rm._labels[5, 6]), "start")
+    assert tuple(rm.vertices_rc[vertex]) == near_by_path
+    path = np.array([*lead, near_by_path])
+    assert_steps_valid(free, path)
+    assert tuple(path[0]) == (5, 6) and len(lead) > 1  # a grid lead, not a straight segment
+    ref = dijkstra(brute_graph(free), indices=5 * 11 + 6)
+    assert ref[3 * 11 + 3] < ref[7 * 11 + 6]
+    assert path_cost(path) == pytest.approx(ref[3 * 11 + 3], abs=1e-9)
