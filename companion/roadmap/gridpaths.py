@@ -162,8 +162,21 @@ def _assemble(
         weight *= 0.5 * (cost[src] + cost[to])
     indptr = np.zeros(cells.size + 1, dtype=np.int64)
     np.cumsum(v.sum(axis=1), out=indptr[1:])
-    csr = csr_matrix((weight, to, indptr), shape=(cells.size, cells.size))
+    csr = _csr(weight, to, indptr, cells.size)
     return GridGraph(csr, cells, shape, src, to, weight)
+
+
+def _csr(weight: np.ndarray, indices: np.ndarray, indptr: np.ndarray, n: int) -> csr_matrix:
+    """An (n, n) CSR matrix in the dtypes scipy's csgraph uses (float64, int32), so it copies nothing."""
+    index = np.int32 if n < 2**31 - 1 and len(indices) < 2**31 - 1 else np.int64
+    return csr_matrix(
+        (
+            weight.astype(np.float64, copy=False),
+            indices.astype(index, copy=False),
+            indptr.astype(index, copy=False),
+        ),
+        shape=(n, n),
+    )
 
 
 def _box(mask: np.ndarray, margin: int = 1) -> tuple[slice, slice]:
@@ -301,7 +314,7 @@ def _spanning(
     keep = keep[np.argsort(key[keep], kind="stable")]
     u, v, w, orig_u, orig_v, keys = u[keep], v[keep], w[keep], orig_u[keep], orig_v[keep], key[keep]
     indptr = np.searchsorted(u, np.arange(n_f + n_g + 1))  # edges are sorted by (u, v)
-    csr = csr_matrix((w, v, indptr), shape=(n_f + n_g, n_f + n_g))
+    csr = _csr(w, v, indptr, n_f + n_g)
     dist, pred, origin = dijkstra(
         csr, directed=False, indices=n_f + np.arange(n_g), min_only=True, return_predecessors=True
     )
