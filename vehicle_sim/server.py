@@ -14,28 +14,46 @@ from __future__ import annotations
 import logging
 import math
 import queue
-import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
-from vehicle_sim import mavlink_codec as codec_mod
 from vehicle_sim.autopilot import CmdResult, ItemReached, Mode, StatusText
 from vehicle_sim.geo import geodetic_to_ned
 from vehicle_sim.mavlink_codec import (
     STREAM_IDS,
+    CommandRequest,
+    LinkCodec,
+    MissionAckIn,
+    MissionClearAllIn,
+    MissionCountIn,
+    MissionItemIn,
+    MissionRequestIn,
+    MissionRequestListIn,
+    MissionSetCurrentIn,
+    ParamRequestListIn,
+    ParamRequestReadIn,
+    ParamSetIn,
+    PositionTargetGlobalIn,
+    PositionTargetLocalIn,
+    Received,
+    RequestDataStreamIn,
+    SetModeRequest,
     Snapshot,
-    decode_command,
-    decode_mission_item,
+    TimesyncIn,
+    WireMessage,
     encode_autopilot_version,
-    encode_mission_item_int,
+    encode_command_ack,
+    encode_mission_item_reached,
+    encode_mission_out,
     encode_param_value,
     encode_statustext,
     encode_stream,
+    encode_timesync_reply,
     mavlink,
     new_codec,
 )
 from vehicle_sim.mission import MissionResult
-from vehicle_sim.mission_protocol import MissionServer, Out, Peer, SendAck, SendCount, SendItem, SendRequest
+from vehicle_sim.mission_protocol import MissionServer, Out, Peer, SendAck
 from vehicle_sim.param_protocol import ParamProtocol
 from vehicle_sim.streams import StreamSchedule
 from vehicle_sim.telemetry import take_snapshot
@@ -48,19 +66,16 @@ log = logging.getLogger(__name__)
 M = mavlink
 
 _FORCE_MAGIC = 21196.0
-_MISSION_MSGS = frozenset(
-    {
-        "MISSION_COUNT",
-        "MISSION_ITEM_INT",
-        "MISSION_ITEM",
-        "MISSION_REQUEST_INT",
-        "MISSION_REQUEST",
-        "MISSION_REQUEST_LIST",
-        "MISSION_CLEAR_ALL",
-        "MISSION_ACK",
-        "MISSION_SET_CURRENT",
-    }
+_MISSION_REQUESTS = (
+    MissionCountIn,
+    MissionItemIn,
+    MissionRequestIn,
+    MissionRequestListIn,
+    MissionClearAllIn,
+    MissionAckIn,
+    MissionSetCurrentIn,
 )
+_PARAM_REQUESTS = (ParamRequestListIn, ParamRequestReadIn, ParamSetIn)
 
 
 @dataclass
@@ -78,10 +93,9 @@ class LinkStats:
 @dataclass
 class _Link:
     channel: Channel
-    codec: mavlink.MAVLink
+    codec: LinkCodec
     streams: StreamSchedule
     stream_transport: bool
-    counted: dict[str, int] = field(default_factory=lambda: {"reject": 0, "badsig": 0})
     last_heartbeat_wall_s: float = -math.inf
 
 
@@ -104,7 +118,7 @@ class MavlinkServer:
         self.system_id = system_id
         self.component_id = component_id
         self.signing_key = signing_key
-        self.inbox: queue.Queue[tuple[_Link, mavlink.MAVLink_message]] = queue.Queue()
+        self.inbox: queue.Queue[tuple[_Link, Received]] = queue.Queue()
         self.stats = LinkStats()
         self._links: dict[int, _Link] = {}
         self.missions = MissionServer(
@@ -134,43 +148,22 @@ class MavlinkServer:
         link = self._links.get(channel.cid)
         if link is None:
             return False
-        with channel.lock:
-            c = link.codec
-            if not link.stream_transport:  # a datagram is whole: never let a truncated one swallow the next
-                c.buf = bytearray()
-                c.buf_index = 0
-                c.expected_length = 8
-            try:
-                msgs = c.parse_buffer(data) or []
-            except Exception:  # pymavlink can raise on pathological input even in robust mode
-                msgs = []
-                self.stats.bad_packets += 1
-                c.buf = bytearray()
-                c.buf_index = 0
-                c.expected_length = 8
-            rej, bad = c.signing.reject_count, c.signing.badsig_count
-            self.stats.badsig_rejected += bad - link.counted["badsig"]
-            self.stats.unsigned_rejected += (rej - link.counted["reject"]) - (bad - link.counted["badsig"])
-            link.counted["reject"], link.counted["badsig"] = rej, bad
-        valid = False
-        for m in msgs:
-            if m.get_type() == "BAD_DATA":
-                self.stats.bad_packets += 1
-            else:
-                valid = True
-                self.inbox.put((link, m))
+        res = link.codec.parse(data, datagram=not link.stream_transport)
+        self.stats.bad_packets += res.bad_packets
+        self.stats.unsigned_rejected += res.unsigned_rejected
+        self.stats.badsig_rejected += res.badsig_rejected
+        for r in res.messages:
+            self.inbox.put((link, r))
+        valid = bool(res.messages)
         if valid and self._on_inbox is not None:
             self._on_inbox()
         return valid
 
     # -- sending --------------------------------------------------------------------------------------------
-    def _send(self, link: _Link, msg: mavlink.MAVLink_message) -> None:
-        with link.channel.lock:
-            buf = msg.pack(link.codec)
-            link.codec.seq = (link.codec.seq + 1) % 256
-        link.channel.send(buf)
+    def _send(self, link: _Link, msg: WireMessage) -> None:
+        link.channel.send(link.codec.pack(msg))
 
-    def _broadcast(self, msg: mavlink.MAVLink_message) -> None:
+    def _broadcast(self, msg: WireMessage) -> None:
         for link in list(self._links.values()):
             self._send(link, msg)
 
@@ -179,15 +172,15 @@ class MavlinkServer:
         """Handle every message received since the last call."""
         while True:
             try:
-                link, msg = self.inbox.get_nowait()
+                link, rx = self.inbox.get_nowait()
             except queue.Empty:
                 return
             self.stats.packets_in += 1
             try:
-                self._handle(link, msg, wall_s)
+                self._handle(link, rx, wall_s)
             except Exception:  # last line of defence: count it, keep flying
                 self.stats.handler_errors += 1
-                log.exception("error handling %s", msg.get_type())
+                log.exception("error handling %s", type(rx.request).__name__)
 
     def serve(self, wall_s: float) -> None:
         """Between frames: handle the inbox and send the autopilot's events and any new mission progress now
@@ -202,7 +195,7 @@ class MavlinkServer:
         self._emit(self.missions.poll(wall_s))
         now = self.vehicle.t_s
         snap = self._report_mission()
-        encoded: dict[int, mavlink.MAVLink_message] = {}  # each message built once per frame, packed per link
+        encoded: dict[int, WireMessage] = {}  # each message built once per frame, packed per link
         hb = M.MAVLINK_MSG_ID_HEARTBEAT
         for link in list(self._links.values()):
             due = link.streams.due(now)
@@ -224,7 +217,7 @@ class MavlinkServer:
         ap = self.vehicle.autopilot
         for ev in ap.events:
             if isinstance(ev, ItemReached):
-                self._broadcast(M.MAVLink_mission_item_reached_message(ev.seq))
+                self._broadcast(encode_mission_item_reached(ev.seq))
             elif isinstance(ev, StatusText):
                 self._broadcast(encode_statustext(ev.severity, ev.text))
         ap.events.clear()
@@ -250,48 +243,40 @@ class MavlinkServer:
         )
 
     # -- dispatch -------------------------------------------------------------------------------------------
-    def _handle(self, link: _Link, msg: mavlink.MAVLink_message, wall_s: float) -> None:
-        src_sys, src_comp = msg.get_srcSystem(), msg.get_srcComponent()
+    def _handle(self, link: _Link, rx: Received, wall_s: float) -> None:
+        src_sys, src_comp = rx.src_system, rx.src_component
         if src_sys == self.system_id and src_comp == self.component_id:
             return  # our own packets echoed back
         if src_sys != self.system_id:
             self.vehicle.autopilot.gcs_seen(wall_s)
-        tsys = getattr(msg, "target_system", 0)
-        tcomp = getattr(msg, "target_component", 0)
-        if tsys not in (0, self.system_id) or tcomp not in (0, self.component_id):
+        if rx.target_system not in (0, self.system_id) or rx.target_component not in (0, self.component_id):
             self.stats.ignored_other_target += 1
             return
-        t = msg.get_type()
+        req = rx.request
         peer: Peer = (link.channel.cid, src_sys, src_comp)
-        if t in ("COMMAND_LONG", "COMMAND_INT"):
-            cmd = decode_command(msg)
-            result, replies = self._command(link, cmd)
+        if isinstance(req, CommandRequest):
+            result, replies = self._command(link, req)
             # The ACK comes first (ArduPilot's order), from our own ids, to the sender's ids.
-            self._send(link, M.MAVLink_command_ack_message(cmd.command, int(result), 0, 0, src_sys, src_comp))
+            self._send(link, encode_command_ack(req.command, int(result), src_sys, src_comp))
             for r in replies:
                 self._send(link, r)
-        elif t == "SET_MODE":  # ArduPilot answers with a COMMAND_ACK whose command is the message id, 11
-            result = self._set_mode(float(msg.base_mode), float(msg.custom_mode))
-            ack = M.MAVLink_command_ack_message(
-                M.MAVLINK_MSG_ID_SET_MODE, int(result), 0, 0, src_sys, src_comp
-            )
-            self._send(link, ack)
-        elif t in _MISSION_MSGS:
-            self._mission(peer, msg, wall_s)
-        elif t in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
-            self._param(link, msg)
-        elif t == "REQUEST_DATA_STREAM":
-            link.streams.request_data_stream(
-                int(msg.req_stream_id), int(msg.req_message_rate), bool(msg.start_stop), self.vehicle.t_s
-            )
-        elif t == "SET_POSITION_TARGET_LOCAL_NED":
-            if int(msg.coordinate_frame) == M.MAV_FRAME_LOCAL_NED:
-                self.vehicle.autopilot.goto((float(msg.x), float(msg.y), float(msg.z)))
-        elif t == "SET_POSITION_TARGET_GLOBAL_INT":
-            self._goto_global(msg.lat_int / 1e7, msg.lon_int / 1e7, float(msg.alt), int(msg.coordinate_frame))
-        elif t == "TIMESYNC":
-            if msg.tc1 == 0:
-                self._send(link, M.MAVLink_timesync_message(time.time_ns(), msg.ts1))
+        elif isinstance(req, SetModeRequest):  # ArduPilot answers with a COMMAND_ACK whose command is 11
+            result = self._set_mode(req.base_mode, req.custom_mode)
+            self._send(link, encode_command_ack(M.MAVLINK_MSG_ID_SET_MODE, int(result), src_sys, src_comp))
+        elif isinstance(req, _MISSION_REQUESTS):
+            self._mission(peer, req, wall_s)
+        elif isinstance(req, _PARAM_REQUESTS):
+            self._param(link, req)
+        elif isinstance(req, RequestDataStreamIn):
+            link.streams.request_data_stream(req.stream_id, req.rate_hz, req.start, self.vehicle.t_s)
+        elif isinstance(req, PositionTargetLocalIn):
+            if req.frame == M.MAV_FRAME_LOCAL_NED:
+                self.vehicle.autopilot.goto(req.pos_ned_m)
+        elif isinstance(req, PositionTargetGlobalIn):
+            self._goto_global(req.lat_deg, req.lon_deg, req.alt_m, req.frame)
+        elif isinstance(req, TimesyncIn):
+            if req.tc1_ns == 0:
+                self._send(link, encode_timesync_reply(req.ts1_ns))
 
     def _goto_global(self, lat_deg: float, lon_deg: float, alt_m: float, frame: int) -> CmdResult:
         """GUIDED fly-to; ``alt_m`` above home in frames 3/6, above mean sea level in frames 0/5."""
@@ -323,9 +308,7 @@ class MavlinkServer:
             return CmdResult.DENIED
         return self.vehicle.autopilot.set_mode(mode)
 
-    def _command(
-        self, link: _Link, c: codec_mod.CommandRequest
-    ) -> tuple[CmdResult, list[mavlink.MAVLink_message]]:
+    def _command(self, link: _Link, c: CommandRequest) -> tuple[CmdResult, list[WireMessage]]:
         """The MAV_RESULT for command ``c`` and any messages to send after its ACK."""
         if c.command == M.MAV_CMD_REQUEST_MESSAGE:
             return self._request_message(c.param1)
@@ -335,7 +318,7 @@ class MavlinkServer:
             return CmdResult.ACCEPTED, [encode_stream(M.MAVLINK_MSG_ID_HOME_POSITION, self.snapshot())]
         return self._action(link, c), []
 
-    def _action(self, link: _Link, c: codec_mod.CommandRequest) -> CmdResult:
+    def _action(self, link: _Link, c: CommandRequest) -> CmdResult:
         ap = self.vehicle.autopilot
         if c.command == M.MAV_CMD_COMPONENT_ARM_DISARM:
             force = c.param2 == _FORCE_MAGIC
@@ -376,7 +359,7 @@ class MavlinkServer:
             return CmdResult.ACCEPTED if ok else CmdResult.DENIED
         return CmdResult.UNSUPPORTED
 
-    def _request_message(self, msg_id_f: float) -> tuple[CmdResult, list[mavlink.MAVLink_message]]:
+    def _request_message(self, msg_id_f: float) -> tuple[CmdResult, list[WireMessage]]:
         if not math.isfinite(msg_id_f):
             return CmdResult.DENIED, []
         msg_id = int(msg_id_f)
@@ -387,66 +370,54 @@ class MavlinkServer:
         return CmdResult.UNSUPPORTED, []
 
     # -- mission protocol -----------------------------------------------------------------------------------
-    def _mission(self, peer: Peer, msg: mavlink.MAVLink_message, wall_s: float) -> None:
-        t = msg.get_type()
-        mt = int(getattr(msg, "mission_type", 0))
+    def _mission(self, peer: Peer, req: object, wall_s: float) -> None:
         ms = self.missions
-        if t == "MISSION_COUNT":
-            out = ms.on_count(peer, int(msg.count), mt, wall_s)
-        elif t in ("MISSION_ITEM_INT", "MISSION_ITEM") and msg.current == 2 and not ms.uploading:
+        out: list[Out]
+        if isinstance(req, MissionCountIn):
+            out = ms.on_count(peer, req.count, req.mission_type, wall_s)
+        elif isinstance(req, MissionItemIn) and req.item.current == 2 and not ms.uploading:
             # ArduPilot's guided "fly to" (MAVProxy's `guided`): a lone item with current = 2.
-            it = decode_mission_item(msg)
+            it = req.item
             ok = self._goto_global(it.lat_deg, it.lon_deg, it.alt_m, it.frame) == CmdResult.ACCEPTED
-            out = [SendAck(peer, MissionResult.ACCEPTED if ok else MissionResult.ERROR, mt)]
-        elif t in ("MISSION_ITEM_INT", "MISSION_ITEM"):
-            out = ms.on_item(peer, decode_mission_item(msg), wall_s)
-        elif t in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
-            out = ms.on_request(peer, int(msg.seq), mt)
-        elif t == "MISSION_REQUEST_LIST":
-            out = ms.on_request_list(peer, mt)
-        elif t == "MISSION_CLEAR_ALL":
-            out = ms.on_clear(peer, mt)
-        elif t == "MISSION_ACK":
-            out = ms.on_ack(peer, mt)
-        else:  # MISSION_SET_CURRENT
-            ok = self.vehicle.autopilot.set_current(int(msg.seq))
+            out = [SendAck(peer, MissionResult.ACCEPTED if ok else MissionResult.ERROR, it.mission_type)]
+        elif isinstance(req, MissionItemIn):
+            out = ms.on_item(peer, req.item, wall_s)
+        elif isinstance(req, MissionRequestIn):
+            out = ms.on_request(peer, req.seq, req.mission_type)
+        elif isinstance(req, MissionRequestListIn):
+            out = ms.on_request_list(peer, req.mission_type)
+        elif isinstance(req, MissionClearAllIn):
+            out = ms.on_clear(peer, req.mission_type)
+        elif isinstance(req, MissionAckIn):
+            out = ms.on_ack(peer, req.mission_type)
+        elif isinstance(req, MissionSetCurrentIn):
+            ok = self.vehicle.autopilot.set_current(req.seq)
             if not ok:
-                self._broadcast(encode_statustext(4, f"Mission: no item {int(msg.seq)}"))
+                self._broadcast(encode_statustext(4, f"Mission: no item {req.seq}"))
             self._broadcast(encode_stream(M.MAVLINK_MSG_ID_MISSION_CURRENT, self.snapshot()))
             out = []
+        else:
+            raise TypeError(f"not a mission request: {req!r}")
         self._emit(out)
 
     def _emit(self, outs: list[Out]) -> None:
         for o in outs:
             link = self._links.get(o.peer[0])
-            if link is None:
-                continue
-            _, sysid, compid = o.peer
-            if isinstance(o, SendRequest):
-                m: mavlink.MAVLink_message = M.MAVLink_mission_request_int_message(sysid, compid, o.seq, 0)
-            elif isinstance(o, SendAck):
-                m = M.MAVLink_mission_ack_message(sysid, compid, int(o.result), o.mission_type)
-            elif isinstance(o, SendCount):
-                m = M.MAVLink_mission_count_message(sysid, compid, o.count, o.mission_type)
-            elif isinstance(o, SendItem):
-                m = encode_mission_item_int(o.item, sysid, compid)
-            self._send(link, m)
+            if link is not None:
+                self._send(link, encode_mission_out(o))
 
     # -- parameter protocol ---------------------------------------------------------------------------------
-    def _param(self, link: _Link, msg: mavlink.MAVLink_message) -> None:
-        t = msg.get_type()
-        if t == "PARAM_REQUEST_LIST":
+    def _param(self, link: _Link, req: object) -> None:
+        if isinstance(req, ParamRequestListIn):
             for r in self.params.list_all():
                 self._send(link, encode_param_value(r.name, r.value, r.index, r.count))
-            return
-        name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode("ascii", "replace")
-        if t == "PARAM_REQUEST_READ":
-            one = self.params.read(name, int(msg.param_index))
+        elif isinstance(req, ParamRequestReadIn):
+            one = self.params.read(req.name, req.index)
             if one is not None:
                 self._send(link, encode_param_value(one.name, one.value, one.index, one.count))
-        else:  # PARAM_SET
-            reply, notice = self.params.set(name, float(msg.param_value))
+        elif isinstance(req, ParamSetIn):
+            reply, notice = self.params.set(req.name, req.value)
             if notice is not None:
-                self._broadcast(encode_statustext(4, notice[:50]))
+                self._broadcast(encode_statustext(4, notice))
             if reply is not None:  # success or not, the current value goes back
                 self._broadcast(encode_param_value(reply.name, reply.value, reply.index, reply.count))

@@ -65,7 +65,6 @@ class Channel:
         self.cid = next(Channel._ids)
         self.name = name
         self._sender = sender
-        self.lock = threading.Lock()
         self.open = True
         self.bytes_sent = 0
 

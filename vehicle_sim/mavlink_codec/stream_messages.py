@@ -1,34 +1,14 @@
-"""MAVLink 2 wire ↔ domain: the only module that builds or reads pymavlink message objects' fields.
-
-Inbound: :func:`decode_command`, :func:`decode_mission_item`. Outbound: :func:`encode_stream` for the
-telemetry streams (from a :class:`Snapshot`), and one encoder per reply message.
-"""
+"""The telemetry streams on the wire: :func:`encode_stream` builds each streamed message from a
+:class:`Snapshot`; :data:`STREAM_IDS` and :data:`DATA_STREAM_GROUPS` say which messages stream."""
 
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from vehicle_sim.mission import MissionItem
-
-__all__ = [
-    "mavlink",
-    "CommandRequest",
-    "Snapshot",
-    "new_codec",
-    "decode_command",
-    "decode_mission_item",
-    "encode_stream",
-    "encode_mission_item_int",
-    "encode_autopilot_version",
-    "encode_param_value",
-    "encode_statustext",
-    "STREAM_IDS",
-    "DATA_STREAM_GROUPS",
-]
+__all__ = ["Snapshot", "encode_stream", "STREAM_IDS", "DATA_STREAM_GROUPS"]
 
 M = mavlink
 
@@ -80,120 +60,6 @@ _SENSORS = (
     | M.MAV_SYS_STATUS_AHRS
     | M.MAV_SYS_STATUS_SENSOR_BATTERY
 )
-_CAPABILITIES = (
-    M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
-    | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-    | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-    | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
-    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-)
-_SIGNING_EPOCH_S = 1420070400  # 2015-01-01, the MAVLink 2 signing timestamp origin
-
-
-def new_codec(
-    system_id: int, component_id: int, *, signing_key: bytes | None, link_id: int
-) -> mavlink.MAVLink:
-    """A MAVLink 2 encoder/parser for one link; with ``signing_key`` it signs everything it sends and rejects
-    unsigned or wrongly signed packets (counted in ``codec.signing.reject_count`` / ``badsig_count``)."""
-    codec = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
-    codec.robust_parsing = True
-    if signing_key is not None:
-        codec.signing.secret_key = signing_key
-        codec.signing.sign_outgoing = True
-        codec.signing.link_id = link_id & 0xFF
-        codec.signing.timestamp = int((time.time() - _SIGNING_EPOCH_S) * 100_000)
-        codec.signing.allow_unsigned_callback = lambda _codec, _msgid: False
-    return codec
-
-
-@dataclass(frozen=True)
-class CommandRequest:
-    """A COMMAND_LONG or COMMAND_INT. For COMMAND_INT, x/y arrive ×1e7 and are given here in degrees."""
-
-    command: int
-    param1: float
-    param2: float
-    param3: float
-    param4: float
-    param5: float
-    param6: float
-    param7: float
-    is_int: bool
-    frame: int
-
-
-def decode_command(msg: mavlink.MAVLink_message) -> CommandRequest:
-    if msg.get_type() == "COMMAND_INT":
-        return CommandRequest(
-            int(msg.command),
-            float(msg.param1),
-            float(msg.param2),
-            float(msg.param3),
-            float(msg.param4),
-            msg.x / 1e7,
-            msg.y / 1e7,
-            float(msg.z),
-            True,
-            int(msg.frame),
-        )
-    return CommandRequest(
-        int(msg.command),
-        float(msg.param1),
-        float(msg.param2),
-        float(msg.param3),
-        float(msg.param4),
-        float(msg.param5),
-        float(msg.param6),
-        float(msg.param7),
-        False,
-        0,
-    )
-
-
-def decode_mission_item(msg: mavlink.MAVLink_message) -> MissionItem:
-    """MISSION_ITEM_INT (x, y ×1e7) or legacy MISSION_ITEM (x, y in degrees) as a domain item."""
-    scale = 1e-7 if msg.get_type() == "MISSION_ITEM_INT" else 1.0
-    return MissionItem(
-        seq=int(msg.seq),
-        frame=int(msg.frame),
-        command=int(msg.command),
-        current=int(msg.current),
-        autocontinue=int(msg.autocontinue),
-        param1=float(msg.param1),
-        param2=float(msg.param2),
-        param3=float(msg.param3),
-        param4=float(msg.param4),
-        lat_deg=float(msg.x) * scale,
-        lon_deg=float(msg.y) * scale,
-        alt_m=float(msg.z),
-        mission_type=int(getattr(msg, "mission_type", 0)),
-    )
-
-
-def encode_mission_item_int(
-    item: MissionItem, target_system: int, target_component: int
-) -> mavlink.MAVLink_message:
-    def e7(v: float) -> int:
-        return int(round(v * 1e7)) if math.isfinite(v) else 0
-
-    return M.MAVLink_mission_item_int_message(
-        target_system,
-        target_component,
-        item.seq,
-        item.frame,
-        item.command,
-        item.current,
-        item.autocontinue,
-        item.param1,
-        item.param2,
-        item.param3,
-        item.param4,
-        e7(item.lat_deg),
-        e7(item.lon_deg),
-        item.alt_m,
-        item.mission_type,
-    )
 
 
 @dataclass(frozen=True)
@@ -347,19 +213,3 @@ def encode_stream(msg_id: int, s: Snapshot) -> mavlink.MAVLink_message:
             s.mission_seq, s.mission_total, s.mission_state, s.mission_mode
         )
     raise ValueError(f"not a streamed message id: {msg_id!r}")
-
-
-def encode_autopilot_version(system_id: int) -> mavlink.MAVLink_message:
-    """AUTOPILOT_VERSION with MISSION_INT among the capabilities (MAVSDK refuses missions without it)."""
-    flight_sw = (4 << 24) | (5 << 16) | (0 << 8) | 255  # 4.5.0 official, ArduCopter-like
-    return M.MAVLink_autopilot_version_message(
-        _CAPABILITIES, flight_sw, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0x5EE1A0000 + system_id, [0] * 18
-    )
-
-
-def encode_param_value(name: str, value: float, index: int, count: int) -> mavlink.MAVLink_message:
-    return M.MAVLink_param_value_message(name.encode("ascii"), value, M.MAV_PARAM_TYPE_REAL32, count, index)
-
-
-def encode_statustext(severity: int, text: str) -> mavlink.MAVLink_message:
-    return M.MAVLink_statustext_message(severity, text.encode("ascii", "replace")[:50], 0, 0)
