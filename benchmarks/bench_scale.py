@@ -26,8 +26,8 @@ from functools import partial
 from pathlib import Path
 
 import numpy as np
-from skimage.morphology import skeletonize
 from peers import pyastar2d_path  # benchmarks/peers.py, beside this script
+from skimage.morphology import skeletonize
 from timing import median_ms  # benchmarks/timing.py, beside this script
 
 from companion.maps.dungeon import DungeonParams, generate_dungeons
@@ -101,11 +101,11 @@ def tiled_dungeons(tiles: int, seed: int) -> OccupancyGrid:
 
 
 def bench_join(repeats: int, seed: int) -> dict[str, float]:
-    from companion.skeleton import get_skeletonizer
     from companion.skeleton.join import join_fragments
+    from companion.skeleton.skelunet import SkelUnetSkeletonizer
 
     grid = tiled_dungeons(16, seed)
-    sk = get_skeletonizer("skelunet")
+    sk = SkelUnetSkeletonizer()
     free = grid.free
     prob = sk.probability(free)
     skel = (prob >= sk.threshold) & free
