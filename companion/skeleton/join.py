@@ -106,16 +106,33 @@ def join_fragments(
         src = domain[s_flat[domain]]
         src = src[keep[s_lab_flat[src]]]
         cost = 1.0 - np.clip(prob_flat[domain].astype(np.float64), 0.0, 1.0) + 1e-3
-        for path in spanning_paths_cells(
-            (h, w), domain, src, s_lab_flat[src], cell_cost=cost, corner_cutting=True
-        ):
+        groups = s_lab_flat[src]
+        paths = spanning_paths_cells((h, w), domain, src, groups, cell_cost=cost, corner_cutting=True)
+        for path in paths:
             s_flat[path] = True
+        if _links_join_all(paths, s_lab_flat, np.flatnonzero(keep & split[comp_region]), comp_region):
+            break  # every split region is one piece now: no labelling pass needed to know it
         s_lab, comp_region, pieces, _ = _pieces(skel, r_flat, n_r)
         if pieces.max(initial=0) <= 1 or (stage == "region" and whole):
             break
         keep = pieces[comp_region] > 1
         keep[0] = False
     return skel
+
+
+def _links_join_all(
+    paths: list[np.ndarray], s_lab_flat: np.ndarray, pieces: np.ndarray, comp_region: np.ndarray
+) -> bool:
+    """Whether the links (flat paths from one piece's cell to another's) leave every region of ``pieces``
+    (labels) in one piece. False may also mean joined by touching, which only a labelling pass sees."""
+    from scipy.cluster.hierarchy import DisjointSet
+
+    joined = DisjointSet(pieces.tolist())
+    for path in paths:
+        joined.merge(int(s_lab_flat[path[0]]), int(s_lab_flat[path[-1]]))
+    roots = np.array([joined[int(p)] for p in pieces.tolist()], dtype=np.int64)
+    region = comp_region[pieces]
+    return len(set(zip(region.tolist(), roots.tolist(), strict=True))) == len(set(region.tolist()))
 
 
 def _around_minor_pieces(
