@@ -25,7 +25,7 @@ import numpy as np
 
 from companion.bridge.payloads import Goal
 from companion.cli_plan import parse_point
-from companion.daemon.config import DEFAULT_CONFIG, CompanionConfig, load_config
+from companion.daemon.config import DEFAULT_CONFIG, CompanionConfig, PlannerConfig, load_config
 from companion.daemon.daemon import Daemon
 from companion.daemon.planning import MissionShape, plan_mission
 from companion.errors import InputError
@@ -39,6 +39,11 @@ from companion.mavlink.wpl import write_wpl
 from companion.roadmap.planners import METHODS, PlannerOptions, make_planner
 
 __all__ = ["add_commands", "parse_goal_args", "parse_anchor", "parse_home"]
+
+_RADIUS_HELP = (
+    "plan for a disc of this radius, m (default: half the vehicle's span in configs/vehicle.toml plus "
+    f"the {PlannerConfig.tracking_margin_m} m tracking margin)"
+)
 
 
 def _stop_on_signals() -> threading.Event:
@@ -101,6 +106,8 @@ def _overrides(cfg: CompanionConfig, args: argparse.Namespace) -> CompanionConfi
             )
         elif args.zenoh_mode is not None:
             z = replace(z, mode=args.zenoh_mode)
+        if args.robot_radius_m is not None:
+            cfg = replace(cfg, planner=replace(cfg.planner, robot_radius_m=args.robot_radius_m))
         return replace(cfg, zenoh=z)
     except ValueError as exc:
         raise InputError(str(exc)) from None
@@ -143,8 +150,13 @@ def _cmd_upload(args: argparse.Namespace) -> int:
     grid = load_map(Path(args.map), invert=args.invert, resolution_m=args.resolution_m)
     start = grid.px_to_cell(*parse_point(args.start, "--start"))
     goal = grid.px_to_cell(*parse_point(args.goal, "--goal"))
+    if args.robot_radius_m is None:  # the vehicle's own size, as the daemon plans (PlannerConfig)
+        radius_m = PlannerConfig().radius_m()
+    else:
+        radius_m = args.robot_radius_m
+    model = None if args.model is None else Path(args.model)
     planner = make_planner(
-        args.method, PlannerOptions(k=args.k, skelunet_model=None if args.model is None else Path(args.model))
+        args.method, PlannerOptions(k=args.k, skelunet_model=model, robot_radius_m=radius_m)
     )
     planner.prepare(grid)
     shape = MissionShape(args.alt_m, args.speed_m_s, args.end, args.acceptance_radius_m)
@@ -218,6 +230,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         )
         p.add_argument("--zenoh-mode", choices=("peer", "client", "router"), help="Zenoh session mode")
         p.add_argument("--zenoh-config", type=Path, metavar="FILE.json5", help="a Zenoh JSON5 config file")
+        p.add_argument("--robot-radius-m", type=float, help=_RADIUS_HELP + " (replaces the config's)")
         p.add_argument("--log-level", default="info", choices=("debug", "info", "warning", "error"))
         p.set_defaults(func=_cmd_run)
     p = sub.add_parser(
@@ -237,6 +250,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--method", choices=METHODS, default="skelunet")
     p.add_argument("--model", help="skelunet: another exported SkelUnet .onnx")
     p.add_argument("--k", type=int, default=PlannerOptions.k)
+    p.add_argument("--robot-radius-m", type=float, help=_RADIUS_HELP)
     p.add_argument("--invert", action="store_true", help="image maps: dark = obstacle")
     p.add_argument("--resolution-m", type=float, default=None, help="image maps: metres per cell")
     p.add_argument("--alt-m", type=float, default=2.0, help="flight altitude above home, m")

@@ -15,6 +15,7 @@ from companion.config_toml import load_toml_dataclass
 from companion.errors import InputError
 from companion.mavlink.link import check_url
 from companion.mavlink.mission_items import END_ACTIONS
+from companion.roadmap.cspace import DEFAULT_VEHICLE_CONFIG, vehicle_half_span_m
 from companion.roadmap.planners import METHODS
 
 __all__ = [
@@ -60,6 +61,11 @@ class PlannerConfig:
     k: int = 6
     repair: bool = True
     seed: int = 0
+    # The disc every method plans for (metres). Unset: half the vehicle's span with propellers (``span_m``
+    # of ``vehicle_file``'s [physical]) plus ``tracking_margin_m``; set, it is the whole radius.
+    robot_radius_m: float | None = None
+    tracking_margin_m: float = 0.05  # how far the flown track may stray from the plan
+    vehicle_file: Path = DEFAULT_VEHICLE_CONFIG
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -68,6 +74,16 @@ class PlannerConfig:
             raise ValueError(f"model is for method skelunet, not {self.method!r}")
         if self.k < 1:
             raise ValueError(f"k must be at least 1, got {self.k}")
+        for name in ("robot_radius_m", "tracking_margin_m"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and 0.0 <= v <= 100.0):
+                raise ValueError(f"{name} must be in [0, 100] m, got {v!r}")
+
+    def radius_m(self) -> float:
+        """The robot radius to plan with (see the fields); InputError when the vehicle file has no size."""
+        if self.robot_radius_m is not None:
+            return self.robot_radius_m
+        return vehicle_half_span_m(self.vehicle_file) + self.tracking_margin_m
 
 
 @dataclass(frozen=True)
@@ -216,10 +232,12 @@ def load_config(path: str | Path) -> CompanionConfig:
     files = {
         "map file": cfg.map.file,
         "model": cfg.planner.model,
+        "vehicle file": cfg.planner.vehicle_file if cfg.planner.robot_radius_m is None else None,
         "signing key": cfg.mavlink.signing_key_file,
         "Zenoh config": cfg.zenoh.config_file,
     }
     for what, p in files.items():
         if p is not None and not p.is_file():
             raise InputError(f"{path}: {what} not found: {p}")
+    cfg.planner.radius_m()  # the vehicle file states a size (else InputError naming it)
     return cfg

@@ -36,6 +36,7 @@ from companion.daemon.planning import MissionPlan, MissionShape, goal_cell, map_
 from companion.errors import InputError, NoPathError, SkelNavError
 from companion.maps.grid import OccupancyGrid
 from companion.maps.io import load_map
+from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.mavlink.geodesy import MapAnchor
 from companion.mavlink.link import LinkError, MavLink, load_signing_key
 from companion.mavlink.mission_client import MissionClient, MissionError, MissionProtocolTiming
@@ -46,6 +47,7 @@ from companion.mavlink.mission_items import (
     first_waypoint_seq,
 )
 from companion.mavlink.vehicle import GUIDED, LOITER, Vehicle
+from companion.roadmap.cspace import cspace_grid
 from companion.roadmap.planners import Planner, PlannerOptions, make_planner
 from companion.roadmap.simplify import clearance_field_px
 
@@ -62,9 +64,10 @@ def prepare_planner(cfg: CompanionConfig) -> tuple[OccupancyGrid, Planner, dict[
     grid = load_map(cfg.map.file, invert=cfg.map.invert, resolution_m=cfg.map.resolution_m)
     t_load = (time.perf_counter() - t0) * 1e3
     p = cfg.planner
-    planner = make_planner(
-        p.method, PlannerOptions(k=p.k, repair=p.repair, seed=p.seed, skelunet_model=p.model)
+    options = PlannerOptions(
+        k=p.k, repair=p.repair, seed=p.seed, skelunet_model=p.model, robot_radius_m=p.radius_m()
     )
+    planner = make_planner(p.method, options)
     if cfg.map.roadmap_file is not None:
         timings = planner.prepare(grid, roadmap_file=cfg.map.roadmap_file)
     else:
@@ -95,6 +98,8 @@ class Daemon:
         self._vehicle: Vehicle | None = None
         self._bridge: TelemetryBridge | None = None
         self._clearance: np.ndarray | None = None
+        self._cgrid: OccupancyGrid | None = None
+        self.planner_radius_m = cfg.planner.radius_m()
         self.timings_ms: dict[str, float] = {}
         # (wall s, vehicle s, distance m) when the flight started
         self._flight_t0: tuple[float, float, float] = (time.monotonic(), math.nan, 0.0)
@@ -111,14 +116,18 @@ class Daemon:
             z = cfg.zenoh
             zconf = zenoh_config(mode=z.mode, connect=z.connect, listen=z.listen, config_file=z.config_file)
         self.grid, self.planner, self.timings_ms = prepare_planner(cfg)
-        self._clearance = clearance_field_px(self.grid.free)
+        # The clearance of the map as drawn (cells), zero where the robot's disc does not fit: simplified legs
+        # then keep to the disc's free space, and a waypoint's clearance stays its distance to the walls.
+        self._cgrid = cspace_grid(self.grid, self.planner_radius_m)
+        self._clearance = np.where(self._cgrid.free, clearance_field_px(self.grid.free), 0.0)
         first = goal if goal is not None else cfg.mission.goal
         if first is not None and first.geo is None:  # geodetic goals wait for the map's placement
             self._check_goal_cell(goal_cell(first, self.grid, None))
         log.info(
-            "map %s: %dx%d cells at %.3f m, %s roadmap %s in %.0f ms",
+            "map %s: %dx%d cells at %.3f m, %s roadmap %s in %.0f ms, for a robot radius of %.3f m",
             cfg.map.file.name, self.grid.shape[1], self.grid.shape[0], self.grid.resolution_m,
             self.planner.name, _roadmap_size(self.planner), sum(self.timings_ms.values()),
+            self.planner_radius_m,
         )  # fmt: skip
         try:
             if zconf is not None:
@@ -217,9 +226,10 @@ class Daemon:
                 p.anchor_geo[0], p.anchor_geo[1], p.anchor_alt_msl_m, p.heading_deg, p.anchor_m
             )
 
-    def _current_cell(self) -> tuple[tuple[int, int], tuple[float, float]]:
-        """The vehicle's map cell (the nearest free one when it hovers over an occupied cell) and its map
-        position (m)."""
+    def _current_cell(self, *, in_flight: bool = False) -> tuple[tuple[int, int], tuple[float, float]]:
+        """The vehicle's map cell (the nearest free one when it hovers over an occupied cell; in flight, the
+        nearest one the robot's disc fits in, since the track strays from the plan) and its map position (m).
+        On the ground a start too close to a wall is left to the planner, which refuses it."""
         assert self._vehicle is not None and self.anchor is not None and self.grid is not None
         s = self._vehicle.state
         deadline = time.monotonic() + 5.0
@@ -229,8 +239,13 @@ class Daemon:
             raise LinkError("no position from the vehicle")
         xy = self.anchor.geodetic_to_map(np.array([[s.lat_deg, s.lon_deg]]))[0]
         cell = point_cell(self.grid, (float(xy[0]), float(xy[1])), "the vehicle at")
-        if not self.grid.free[cell]:
-            free = np.argwhere(self.grid.free)
+        fits = self.grid.free
+        if in_flight and self._cgrid is not None and self.grid.free[cell]:
+            # the nearest cell the disc fits in on this side of the walls
+            labels, _ = free_regions(self.grid.free, connectivity=PATH_CONNECTIVITY)
+            fits = self._cgrid.free & (labels == labels[cell])
+        if not fits[cell] and fits.any():
+            free = np.argwhere(fits)
             r, c = free[np.argmin(np.hypot(*(free - np.array(cell)).T))]
             cell = (int(r), int(c))
         return cell, (float(xy[0]), float(xy[1]))
@@ -248,7 +263,7 @@ class Daemon:
         try:
             g = goal_cell(goal, self.grid, self.anchor)
             self._check_goal_cell(g)
-            start, here_m = self._current_cell()
+            start, here_m = self._current_cell(in_flight=in_flight)
             m = self.cfg.mission
             shape = MissionShape(m.alt_rel_m, m.speed_m_s, m.end, m.acceptance_radius_m)
             plan = plan_mission(

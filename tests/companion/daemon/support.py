@@ -53,7 +53,7 @@ __all__ = [
 
 DEFAULT_MAP = REPO / "companion" / "data" / "default_map.png"
 VEHICLE_TOML = REPO / "configs" / "vehicle.toml"
-DEFAULT_HOME_PX = (8, 108)
+DEFAULT_HOME_PX = (13, 53)  # as configs/companion.toml: the disc of the vehicle reaches the goal from here
 DEFAULT_GOAL_PX = (77, 120)
 
 

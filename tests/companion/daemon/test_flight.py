@@ -85,7 +85,7 @@ def test_a_mission_flies_to_the_goal_and_is_published(tmp_path: Path) -> None:
         assert len(plans) == 1
         plan = plans[0]
         assert plan["schema"] == "skelnav.plan" and plan["version"] == 1 and plan["method"] == "skelunet"
-        assert plan["goal_px"] == [77, 120] and plan["start_px"] == [8, 108]
+        assert plan["goal_px"] == [77, 120] and plan["start_px"] == [13, 53]
         assert 2 <= len(plan["waypoints_px"]) < len(plan["path_px"])
         assert (
             plan["waypoints_px"][0] == plan["path_px"][0] and plan["waypoints_px"][-1] == plan["path_px"][-1]

@@ -33,7 +33,7 @@ def test_two_vehicles_through_one_router_keep_to_their_own_keys(tmp_path: Path) 
     ground = None
     sims, daemons = [], []
     fleet = {
-        unique_id("a"): {"sysid": 1, "lat": -35.363261, "home_px": (8, 108), "goal_px": (77, 120)},
+        unique_id("a"): {"sysid": 1, "lat": -35.363261, "home_px": (13, 53), "goal_px": (77, 120)},
         unique_id("b"): {"sysid": 2, "lat": -35.361461, "home_px": (90, 50), "goal_px": (20, 40)},
     }
     try:

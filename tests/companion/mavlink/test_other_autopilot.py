@@ -78,7 +78,7 @@ def test_upload_to_mavsdk_mission_server(tmp_path: Path) -> None:
     stop, received = threading.Event(), []
     t = threading.Thread(target=lambda: asyncio.run(_autopilot(port, stop, received)), daemon=True)
     t.start()
-    args = ["--map", "companion/data/default_map.png", "--start", "8,108", "--goal", "77,120"]
+    args = ["--map", "companion/data/default_map.png", "--start", "13,53", "--goal", "77,120"]
     try:
         up = subprocess.run(
             [sys.executable, "-m", "companion", "upload", *args, "--mavlink", f"udpin:127.0.0.1:{port}",
