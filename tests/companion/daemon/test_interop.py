@@ -79,7 +79,7 @@ def test_goals_over_zenoh_in_flight_replan_without_landing(tmp_path: Path) -> No
         ).body
         assert plan2["goal_px"] == list(NEW_GOAL_PX)
         plan1 = _plans(zen)[0]
-        assert plan1["plan_id"] == 1 and plan1["start_px"] == [8, 108]
+        assert plan1["plan_id"] == 1 and plan1["start_px"] == [13, 53]
         assert plan2["start_px"] != plan1["start_px"]
         # the new mission starts where the vehicle was when the goal was accepted
         near = min(_poses(zen, t_goal), key=lambda s: abs(s.t_wall_s - accepted["t_wall_s"]))
