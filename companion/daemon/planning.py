@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from companion.bridge.payloads import Goal
+from companion.daemon.tracking import leg_speeds
 from companion.errors import InputError
 from companion.maps.grid import OccupancyGrid
 from companion.mavlink.geodesy import MapAnchor
@@ -58,12 +59,17 @@ def goal_cell(goal: Goal, grid: OccupancyGrid, anchor: MapAnchor | None) -> tupl
 
 @dataclass(frozen=True)
 class MissionShape:
-    """How a path becomes a mission: altitude, speed, end action, acceptance radius."""
+    """How a path becomes a mission: altitude, cruise speed, end action, acceptance radius, and the robot's
+    radius for the tracking-aware leg speeds (:mod:`companion.daemon.tracking`; ``tracking_speeds=False``
+    flies every leg at the cruise speed)."""
 
     alt_rel_m: float
     speed_m_s: float
     end: str = "land"
     acceptance_radius_m: float = 0.0
+    robot_radius_m: float = 0.0
+    tracking_speeds: bool = True
+    min_speed_m_s: float = 0.1
 
 
 @dataclass
@@ -81,6 +87,7 @@ class MissionPlan:
     path_geo: np.ndarray
     waypoints_geo: np.ndarray
     timings_ms: dict[str, float] = field(default_factory=dict)
+    leg_speeds_m_s: list[float] | None = None
 
     def summary(self) -> str:
         return (
@@ -119,6 +126,16 @@ def plan_mission(
         wps_m = np.concatenate([np.asarray([first_waypoint_m], dtype=float), wps_m[1:]])
     path_geo = anchor.map_to_geodetic(path_m)
     wps_geo = anchor.map_to_geodetic(wps_m)
+    speeds = None
+    if shape.tracking_speeds:
+        # The distance from a waypoint to the nearest obstacle's square: its cell centre's clearance (to the
+        # nearest obstacle cell centre) less half a cell, which never overstates it.
+        cells = np.rint(waypoints_rc).astype(int)
+        clear_m = (clear[cells[:, 0], cells[:, 1]] - 0.5) * grid.resolution_m
+        speeds = leg_speeds(
+            wps_m, clear_m, robot_radius_m=shape.robot_radius_m, cruise_m_s=shape.speed_m_s,
+            min_speed_m_s=min(shape.min_speed_m_s, shape.speed_m_s),
+        ).tolist()  # fmt: skip
     items = path_mission(
         [(float(a), float(b)) for a, b in wps_geo],
         home_geo=home_geo,
@@ -126,6 +143,7 @@ def plan_mission(
         speed_m_s=shape.speed_m_s,
         end=shape.end,
         acceptance_radius_m=shape.acceptance_radius_m,
+        leg_speeds_m_s=speeds,
     )
     timings = {"plan": (t1 - t0) * 1e3, "simplify": (t2 - t1) * 1e3}
     return MissionPlan(
@@ -140,4 +158,5 @@ def plan_mission(
         path_geo=path_geo,
         waypoints_geo=wps_geo,
         timings_ms=timings,
+        leg_speeds_m_s=speeds,
     )

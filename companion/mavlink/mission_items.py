@@ -9,8 +9,9 @@ The mission of a path (:func:`path_mission`)::
 
     0  NAV_WAYPOINT      home (MAV_FRAME_GLOBAL, altitude above mean sea level)
     1  NAV_TAKEOFF       to alt_rel_m above home, at the first waypoint
-    2  DO_CHANGE_SPEED   ground speed speed_m_s
-    3… NAV_WAYPOINT      each waypoint at alt_rel_m (MAV_FRAME_GLOBAL_RELATIVE_ALT)
+    2  DO_CHANGE_SPEED   ground speed speed_m_s (or the first leg's speed)
+    3… NAV_WAYPOINT      each waypoint at alt_rel_m (MAV_FRAME_GLOBAL_RELATIVE_ALT), with a DO_CHANGE_SPEED
+                         before it where its leg's speed changes (per-leg speeds)
     n  NAV_LAND at the last waypoint, NAV_RETURN_TO_LAUNCH, or nothing (the vehicle holds there)
 """
 
@@ -142,12 +143,16 @@ def path_mission(
     speed_m_s: float,
     end: str = "land",
     acceptance_radius_m: float = 0.0,
+    leg_speeds_m_s: list[float] | None = None,
 ) -> list[MissionItem]:
     """The mission that flies ``waypoints_geo`` ([(lat_deg, lon_deg)], the path's first point first) at
     ``alt_rel_m`` above home and ``speed_m_s`` ground speed (module docstring for the layout).
 
     ``home_geo`` is (lat_deg, lon_deg, alt_msl_m); ``acceptance_radius_m`` > 0 sets each waypoint's param2
-    (0: the autopilot's default). Raises ValueError on an empty path or an out-of-range value.
+    (0: the autopilot's default). ``leg_speeds_m_s`` (one per waypoint: the speed of the leg into it, entry 0
+    for the first leg) puts a DO_CHANGE_SPEED before each waypoint whose leg speed differs from the one in
+    force; without it every leg flies at ``speed_m_s``. Raises ValueError on an empty path or an out-of-range
+    value.
     """
     if not waypoints_geo:
         raise ValueError("a mission needs at least one waypoint")
@@ -159,6 +164,18 @@ def path_mission(
         raise ValueError(f"end must be one of {', '.join(END_ACTIONS)}, got {end!r}")
     if not (math.isfinite(acceptance_radius_m) and acceptance_radius_m >= 0.0):
         raise ValueError(f"acceptance radius must be >= 0 m, got {acceptance_radius_m!r}")
+    speeds = (
+        [float(speed_m_s)] * len(waypoints_geo)
+        if leg_speeds_m_s is None
+        else [float(v) for v in leg_speeds_m_s]
+    )
+    if len(speeds) != len(waypoints_geo):
+        raise ValueError(
+            f"leg_speeds_m_s needs one speed per waypoint: {len(speeds)} for {len(waypoints_geo)}"
+        )
+    for v in speeds:
+        if not (math.isfinite(v) and 0.0 < v <= 50.0):
+            raise ValueError(f"leg speeds must be in (0, 50] m/s, got {v!r}")
     lat0, lon0 = waypoints_geo[0]
     items = [
         MissionItem(
@@ -184,11 +201,18 @@ def path_mission(
             MAV_FRAME_MISSION,
             MAV_CMD_DO_CHANGE_SPEED,
             param1=_SPEED_TYPE_GROUND,
-            param2=speed_m_s,
+            param2=speeds[0],
             param3=-1.0,
         ),
     ]
-    for lat, lon in waypoints_geo:
+    in_force = speeds[0]
+    for (lat, lon), v in zip(waypoints_geo, speeds, strict=True):
+        if v != in_force:
+            items.append(
+                MissionItem(len(items), MAV_FRAME_MISSION, MAV_CMD_DO_CHANGE_SPEED, param1=_SPEED_TYPE_GROUND,
+                            param2=v, param3=-1.0)
+            )  # fmt: skip
+            in_force = v
         items.append(
             MissionItem(
                 len(items),

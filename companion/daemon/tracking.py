@@ -1,0 +1,99 @@
+"""Tracking-aware speeds: slow each leg so that the vehicle's overshoot at the waypoint keeps the margin.
+
+A copter flying a mission's polyline does not turn on the spot: at each waypoint it runs past the corner
+along the incoming leg before it settles on the next one. ``benchmarks/study_tracking.py`` measures it in
+``vehicle_sim`` over MAVLink (take-off, a leg, a turn, a leg; the largest distance from the polyline):
+
+=======================  =========  =====  =====  =====  =====
+acceptance radius (m)    speed m/s  30°    60°    90°    135°
+=======================  =========  =====  =====  =====  =====
+0.1                      0.5        0.113  0.194  0.216  0.141
+0.1                      1.0        0.214  0.370  0.427  0.427
+0.1                      2.0        0.408  0.706  0.816  0.816
+1.0                      0.5        0.113  0.194  0.216  0.141
+1.0                      1.0        0.230  0.394  0.427  0.318
+1.0                      2.0        0.452  0.774  0.860  0.728
+=======================  =========  =====  =====  =====  =====
+
+so the deviation at a turn of angle θ flown at speed v is close to ``OVERSHOOT_S · v · s(θ)`` with
+``OVERSHOOT_S`` = 0.45 s (the largest ratio in the table), ``s(θ)`` = sin θ up to 90° and 1 beyond (past
+90° the overshoot points away from both legs), nearly whatever the acceptance radius (the autopilot's target
+stops at each waypoint; the vehicle runs on past it). A stop at the
+last waypoint overshoots like a 180° turn.
+
+:func:`leg_speeds` inverts it: the leg into waypoint i is flown at most at
+``(clearance_i − R) / (OVERSHOOT_S · s(θ_i))``, where ``clearance_i`` is the distance (m) from waypoint i to
+the nearest obstacle and R the robot's radius, so the overshoot stays inside the disc of free space around the
+waypoint that the robot's footprint may use. Speeds are clamped to [``min_speed_m_s``, cruise].
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["OVERSHOOT_S", "turn_factor", "leg_speeds"]
+
+#: Overshoot per metre per second of approach speed, measured in vehicle_sim (module docstring).
+OVERSHOOT_S = 0.45
+
+
+def turn_factor(turn_rad: float) -> float:
+    """s(θ): the share of the overshoot that leaves the polyline at a turn of ``turn_rad`` (0 = straight)."""
+    turn = abs(float(turn_rad))
+    return math.sin(turn) if turn <= math.pi / 2 else 1.0
+
+
+def _turns(points_m: np.ndarray) -> np.ndarray:
+    """The turn angle (rad, 0..π) at each interior point of a polyline (N, 2); π at the last point."""
+    p = np.asarray(points_m, dtype=float)
+    turns = np.full(len(p), math.pi)
+    for i in range(1, len(p) - 1):
+        a, b = p[i] - p[i - 1], p[i + 1] - p[i]
+        na, nb = np.hypot(*a), np.hypot(*b)
+        if na < 1e-9 or nb < 1e-9:
+            turns[i] = 0.0
+            continue
+        turns[i] = math.acos(max(-1.0, min(1.0, float(a @ b) / (na * nb))))
+    turns[0] = 0.0
+    return turns
+
+
+def leg_speeds(
+    points_m: np.ndarray,
+    clearance_m: np.ndarray,
+    *,
+    robot_radius_m: float,
+    cruise_m_s: float,
+    min_speed_m_s: float = 0.1,
+) -> np.ndarray:
+    """The speed (m/s) of the leg into each waypoint (entry 0, the start, gets the first leg's).
+
+    Parameters
+    ----------
+    points_m : (N, 2) float, metres
+        The waypoints in flying order.
+    clearance_m : (N,) float, metres
+        Each waypoint's distance to the nearest obstacle.
+    robot_radius_m, cruise_m_s, min_speed_m_s : float
+    """
+    p = np.asarray(points_m, dtype=float).reshape(-1, 2)
+    c = np.asarray(clearance_m, dtype=float).reshape(-1)
+    if len(c) != len(p):
+        raise ValueError(f"clearance_m needs one value per waypoint: {len(c)} for {len(p)} points")
+    if not (math.isfinite(cruise_m_s) and cruise_m_s > 0 and 0 < min_speed_m_s <= cruise_m_s):
+        raise ValueError(f"need 0 < min_speed_m_s <= cruise_m_s, got {min_speed_m_s!r}, {cruise_m_s!r}")
+    if not (math.isfinite(robot_radius_m) and robot_radius_m >= 0):
+        raise ValueError(f"robot_radius_m must be >= 0, got {robot_radius_m!r}")
+    speeds = np.full(len(p), float(cruise_m_s))
+    turns = _turns(p)
+    for i in range(1, len(p)):
+        s = turn_factor(turns[i])
+        if s <= 1e-9:
+            continue
+        margin = c[i] - robot_radius_m
+        speeds[i] = min(cruise_m_s, max(min_speed_m_s, margin / (OVERSHOOT_S * s)))
+    if len(p) > 1:
+        speeds[0] = speeds[1]
+    return speeds
