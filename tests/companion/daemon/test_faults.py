@@ -126,7 +126,7 @@ class Flight:
     rides that out; the failsafe's own behaviour is vehicle_sim's to test.
     """
 
-    def __init__(self, tmp: Path, *, speed_m_s: float = 0.3, **mission: object):
+    def __init__(self, tmp: Path, *, speed_m_s: float = 0.25, **mission: object):
         self.cport = local_port()
         self.zport = zenoh_port()
         self.vehicle_id = vehicle_id = unique_id("fault")
@@ -202,7 +202,7 @@ def test_restart_in_flight_resumes_without_upload_or_arming(flight: Flight) -> N
     assert {400, 22, 300} <= {m.command for m in flight.relay.sent("COMMAND_LONG")}  # the first one flew
     second = flight.daemon("--once")
     resumed = flight.wait_event("mission_resumed", 30.0)
-    assert resumed["items"] == 14
+    assert resumed["items"] == flight.wait_event("upload_done", 1.0)["items"]  # the first one's mission
     assert second.wait(90.0) == 0, second.stderr
     assert flight.relay.sent("MISSION_REQUEST_LIST", since=t_kill)  # it read the mission back ...
     assert flight.relay.sent("MISSION_COUNT", since=t_kill) == []  # ... and never uploaded one
