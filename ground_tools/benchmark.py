@@ -357,7 +357,7 @@ def _plan_all(
         by_map.setdefault(q.map_name, []).append(q)
     jobs = [(p, by_map[p.name]) for p in files if p.name in by_map]
     results: dict[str, list[tuple[dict[str, Any], np.ndarray | None]]] = {}
-    bar = tqdm(total=len(jobs), desc="planning", unit="map", disable=not cfg.progress)
+    bar = tqdm(total=len(jobs), desc="planning", unit="map", mininterval=0.5, disable=not cfg.progress)
     t0 = time.perf_counter()
     if cfg.workers == 1:
         _init_worker(cfg.methods, cfg.seed)
@@ -422,6 +422,7 @@ def run_benchmark(cfg: BenchmarkConfig) -> dict[str, Any]:
         columns += list(benchmark_fly.FLIGHT_COLUMNS)
         _say(cfg, f"flew {sum(1 for r in rows if r.get('flown') == 1)} paths in {fly_wall_s:.1f} s")
     _write_csv(cfg.out / "queries.csv", rows, columns)
+    np.savez_compressed(cfg.out / "paths.npz", **{f"r{i}": p for i, p in enumerate(paths) if p is not None})
     summary = report.summarize(rows, cfg.methods)
     _write_csv(cfg.out / "summary.csv", summary, report.SUMMARY_COLUMNS)
     cov_rows: list[dict[str, Any]] = []

@@ -42,7 +42,7 @@ from companion.mavlink.mission_client import MissionClient
 from companion.mavlink.vehicle import GUIDED, Vehicle
 from companion.roadmap.planners import PlanResult
 from companion.roadmap.simplify import clearance_field_px
-from ground_tools.collision import FootprintOptions, footprint_collisions
+from ground_tools.collision import FootprintOptions, footprint_collisions, vehicle_footprint_radius_m
 from ground_tools.foxglove import AIRBORNE_ALT_M
 from ground_tools.tracking import tracking_error
 
@@ -53,10 +53,11 @@ REPO = Path(__file__).resolve().parents[1]
 TELEMETRY_RATE_HZ = 10.0
 FLIGHT_COLUMNS = (
     "flown", "fly_reason", "n_waypoints", "flight_time_s", "fly_wall_s", "speedup", "n_fixes", "collisions",
-    "collision_events", "near_collisions", "min_clearance_m", "tracking_rms_m", "tracking_max_m",
-    "goal_error_m",
+    "collision_events", "near_collisions", "endpoint_collisions", "planned_collisions", "min_clearance_m",
+    "tracking_rms_m", "tracking_max_m", "goal_error_m",
 )  # fmt: skip
-_CONNECT_TIMEOUT_S = 30.0
+_CONNECT_TIMEOUT_S = 60.0  # a simulator's start on a loaded machine (imports, first heartbeat)
+_START_TRIES = 2
 
 
 @dataclass(frozen=True)
@@ -170,6 +171,8 @@ class _Sim:
 
 
 _FOOTPRINT = FootprintOptions()
+#: Take-off and landing zone: within the footprint radius plus the near margin of the start or goal.
+_ENDPOINT_ZONE_M = vehicle_footprint_radius_m() + _FOOTPRINT.near_margin_m
 
 
 def _judge(grid: OccupancyGrid, anchor: MapAnchor, path_m: np.ndarray, job: FlightJob, fixes: np.ndarray,
@@ -181,9 +184,14 @@ def _judge(grid: OccupancyGrid, anchor: MapAnchor, path_m: np.ndarray, job: Flig
     if len(up) < 2:
         return {**out, "flown": 0, "fly_reason": "no airborne fixes"}
     xy = anchor.geodetic_to_map(up[:, 1:3])
+    every = anchor.geodetic_to_map(fixes[:, 1:3])
+    out["_trajectory"] = np.column_stack([fixes[:, 0], every, fixes[:, 3]])  # t_s, x_m, y_m, alt_rel_m
     col = footprint_collisions(grid, xy, _FOOTPRINT)
     tr = tracking_error(path_m, xy)
     goal_m = grid.px_to_world(np.array([[job.goal_rc[1], job.goal_rc[0]]], dtype=float))[0]
+    start_m = grid.px_to_world(np.array([[job.start_rc[1], job.start_rc[0]]], dtype=float))[0]
+    hits = col.samples_xy_m[col.collision]
+    to_end = np.minimum(np.hypot(*(hits - start_m).T), np.hypot(*(hits - goal_m).T))
     done = n_items - 1 in reached
     out.update(
         flown=1 if done else 0,
@@ -192,12 +200,26 @@ def _judge(grid: OccupancyGrid, anchor: MapAnchor, path_m: np.ndarray, job: Flig
         collisions=col.n_collisions,
         collision_events=col.n_collision_events,
         near_collisions=col.n_near,
+        endpoint_collisions=int((to_end <= _ENDPOINT_ZONE_M).sum()),
+        planned_collisions=footprint_collisions(grid, path_m, _FOOTPRINT).n_collisions,
         min_clearance_m=float(np.min(col.clearance_m)),
         tracking_rms_m=tr.rms_m,
         tracking_max_m=tr.max_m,
         goal_error_m=float(np.hypot(*(xy[-1] - goal_m))),
     )
     return out
+
+
+def _start(sim: _Sim) -> None:
+    """Start the simulator, once more if the first start fails (stopped by PID in between)."""
+    for attempt in range(_START_TRIES):
+        try:
+            sim.start()
+            return
+        except (SkelNavError, OSError):
+            sim.stop()
+            if attempt == _START_TRIES - 1:
+                raise
 
 
 def _worker(index: int, cfg: dict[str, Any], jobs: Any, results: Any, log_dir: str) -> None:
@@ -214,7 +236,7 @@ def _worker(index: int, cfg: dict[str, Any], jobs: Any, results: Any, log_dir: s
                 break
             try:
                 if not started:
-                    sim.start()
+                    _start(sim)
                     started = True
                 if job.map_path not in grids:
                     g = load_map(job.map_path)
@@ -232,8 +254,9 @@ def _worker(index: int, cfg: dict[str, Any], jobs: Any, results: Any, log_dir: s
 
 def fly_rows(cfg: Any, rows: list[dict[str, Any]], paths: list[np.ndarray | None],
              map_files: dict[str, Path]) -> float:  # fmt: skip
-    """Fly every solved row's path (``cfg``: a BenchmarkConfig); fills the rows' flight columns in place.
-    Returns the wall-clock seconds the flights took."""
+    """Fly every solved row's path (``cfg``: a BenchmarkConfig); fills the rows' flight columns in place
+    and writes ``OUT/flights.npz``: per flown row ``r<row>``, the recorded fixes (M, 4) as simulated time s,
+    map-frame x, y m and altitude above home m. Returns the wall-clock seconds the flights took."""
     allowed = None
     if cfg.fly_limit is not None:
         allowed = set(list(dict.fromkeys(r["map"] for r in rows))[: cfg.fly_limit])
@@ -262,7 +285,8 @@ def fly_rows(cfg: Any, rows: list[dict[str, Any]], paths: list[np.ndarray | None
     for p in procs:
         p.start()
     done: set[int] = set()
-    bar = tqdm(total=len(jobs), desc="flying", unit="flight", disable=not cfg.progress)
+    trajectories: dict[str, np.ndarray] = {}
+    bar = tqdm(total=len(jobs), desc="flying", unit="flight", mininterval=0.5, disable=not cfg.progress)
     try:
         while len(done) < len(jobs):
             try:
@@ -271,6 +295,9 @@ def fly_rows(cfg: Any, rows: list[dict[str, Any]], paths: list[np.ndarray | None
                 if not any(p.is_alive() for p in procs):
                     break
                 continue
+            traj = res.pop("_trajectory", None)
+            if traj is not None:
+                trajectories[f"r{row}"] = traj
             rows[row].update(res)
             done.add(row)
             bar.update(1)
@@ -284,4 +311,5 @@ def fly_rows(cfg: Any, rows: list[dict[str, Any]], paths: list[np.ndarray | None
     for j in jobs:
         if j.row not in done:
             rows[j.row].update(flown=0, fly_reason="the flight worker died")
+    np.savez_compressed(cfg.out / "flights.npz", **trajectories)
     return time.perf_counter() - t0

@@ -100,7 +100,7 @@ def coverage_table(
 ) -> list[dict[str, Any]]:
     """One row (:data:`COVERAGE_COLUMNS`) per map, roadmap (SkelUnet-OSS, MAPRM-100/200/500) and radius."""
     rows = []
-    for name, grid in tqdm(maps, desc="coverage", unit="map", disable=not progress):
+    for name, grid in tqdm(maps, desc="coverage", unit="map", mininterval=0.5, disable=not progress):
         n_free = int(grid.free.sum())
         for label, samples, rm in _roadmaps(grid, seed):
             for radius_m in radii_m:
