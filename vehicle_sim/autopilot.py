@@ -14,6 +14,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum, IntEnum
+from typing import Protocol
 
 from vehicle_sim.controller import Setpoint
 from vehicle_sim.dynamics import RigidBodyState
@@ -23,7 +24,16 @@ from vehicle_sim.mission_exec import MissionRunner, MissionState
 from vehicle_sim.navigation import Descend, Hold, Leg, Nav
 from vehicle_sim.params import VehicleParams
 
-__all__ = ["Mode", "CmdResult", "MotorState", "LandedState", "ItemReached", "StatusText", "Autopilot"]
+__all__ = [
+    "Mode",
+    "CmdResult",
+    "MotorState",
+    "LandedState",
+    "ItemReached",
+    "StatusText",
+    "VehicleView",
+    "Autopilot",
+]
 
 Vec3 = tuple[float, float, float]
 
@@ -79,18 +89,26 @@ Event = ItemReached | StatusText
 _ARMABLE_MODES = frozenset({Mode.GUIDED, Mode.LOITER, Mode.AUTO})
 
 
-def _yaw(body: RigidBodyState) -> float:
-    r = body.rot_body_to_ned
-    return math.atan2(r[3], r[0])
+class VehicleView(Protocol):
+    """What the autopilot reads of its vehicle, which owns these (the autopilot keeps no copy)."""
+
+    @property
+    def params(self) -> VehicleParams: ...
+    @property
+    def home(self) -> Home: ...
+    @property
+    def body(self) -> RigidBodyState: ...
 
 
 class Autopilot:
-    """Modes and navigation of one vehicle; ``params`` may be swapped at any time (PARAM_SET)."""
+    """Modes and navigation of one vehicle. Its parameters, home and body state are the vehicle's, read
+    through ``vehicle`` (so a PARAM_SET swap or a new body state is seen at once); the stored mission is
+    its runner's (:attr:`mission`)."""
 
-    def __init__(self, params: VehicleParams, home: Home, body: RigidBodyState) -> None:
-        self.params = params
-        self.home = home
-        self.body = body
+    def __init__(self, vehicle: VehicleView) -> None:
+        self._vehicle = vehicle
+        body = vehicle.body
+        params = vehicle.params
         self.mode = Mode.LOITER
         self.armed = False
         self.events: list[Event] = []
@@ -103,9 +121,26 @@ class Autopilot:
         self._idle_s = 0.0
         self._fs_hold_left_s = 0.0
         self._last_gcs_wall_s: float | None = None
-        self._last_sp = Setpoint(body.pos_ned_m, (0.0, 0.0, 0.0), _yaw(body))
+        self._last_sp = Setpoint(body.pos_ned_m, (0.0, 0.0, 0.0), body.yaw_rad)
 
     # -- NavContext for the mission runner ------------------------------------------------------------------
+    @property
+    def params(self) -> VehicleParams:
+        return self._vehicle.params
+
+    @property
+    def home(self) -> Home:
+        return self._vehicle.home
+
+    @property
+    def body(self) -> RigidBodyState:
+        return self._vehicle.body
+
+    @property
+    def mission(self) -> Mission:
+        """The stored mission (its one owner is the runner); see :meth:`set_mission`."""
+        return self.runner.mission
+
     def leg_to(self, end_ned_m: Vec3, *, yaw_rad: float | None = None) -> Nav:
         b = self.body
         start = b.pos_ned_m
@@ -303,9 +338,10 @@ class Autopilot:
             return MotorState.IDLE
         return MotorState.FLY
 
-    def update(self, dt_s: float, body: RigidBodyState, wall_s: float) -> Setpoint:
-        """Advance the autopilot by ``dt_s`` simulated seconds; the setpoint for the controller."""
-        self.body = body
+    def update(self, dt_s: float, wall_s: float) -> Setpoint:
+        """Advance the autopilot by ``dt_s`` simulated seconds from the vehicle's body state now; the setpoint
+        for the controller."""
+        body = self.body
         self._check_failsafe(dt_s, wall_s)
         sp: Setpoint | None = None
         if self.mode == Mode.AUTO:
@@ -329,7 +365,7 @@ class Autopilot:
             if self.armed and not body.on_ground:
                 self._nav = Hold(self._last_sp.pos_ned_m, self._last_sp.yaw_rad)
             else:
-                return Setpoint(body.pos_ned_m, (0.0, 0.0, 0.0), _yaw(body))
+                return Setpoint(body.pos_ned_m, (0.0, 0.0, 0.0), body.yaw_rad)
         sp = self._nav.update(dt_s, body)
         if self._nav.done:
             if isinstance(self._nav, Descend):

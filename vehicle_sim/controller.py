@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from vehicle_sim.dynamics import RigidBodyState
+from vehicle_sim.dynamics import RigidBodyState, yaw_from_rot
 from vehicle_sim.motors import mix
 from vehicle_sim.params import VehicleParams
 
@@ -190,6 +190,6 @@ def control_step(
         params,
     )
     p_cmd, q_cmd = roll_pitch_control(acc, rot, thrust, params)
-    r_cmd = yaw_control(sp.yaw_rad, math.atan2(rot[3], rot[0]), params)
+    r_cmd = yaw_control(sp.yaw_rad, yaw_from_rot(rot), params)
     moment = body_rate_control((p_cmd, q_cmd, r_cmd), state.omega_body_rad_s, params)
     return mix(thrust, moment, params.physical), ControllerState(integral)

@@ -19,7 +19,12 @@ The inner loop works on plain floats: it is the simulator's hot path.
 from __future__ import annotations
 
 import math
+import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
 
 from vehicle_sim.motors import moments_from_thrusts, motor_lag_alphas
 from vehicle_sim.params import PhysicalParams
@@ -30,7 +35,7 @@ __all__ = [
     "step",
     "yaw_from_rot",
     "euler_from_rot",
-    "quat_from_rot",
+    "quat_wxyz_from_rot",
     "rot_from_euler",
     "derivative",
 ]
@@ -57,6 +62,11 @@ class RigidBodyState:
     motor_thrust_n: Vec4
     on_ground: bool
 
+    @property
+    def yaw_rad(self) -> float:
+        """Heading (rad, −π..π, from north), :func:`yaw_from_rot` of the attitude."""
+        return yaw_from_rot(self.rot_body_to_ned)
+
 
 def rot_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> Mat9:
     """R (body → NED) for ZYX Euler angles (yaw, then pitch, then roll), row-major."""
@@ -76,31 +86,30 @@ def rot_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> Mat9:
     )
 
 
-def yaw_from_rot(r: Mat9) -> float:
-    """Yaw (rad, −π..π, clockwise from north seen from above) of R."""
+def yaw_from_rot(r: Sequence[float]) -> float:
+    """Yaw (rad, −π..π, clockwise from north seen from above) of R: the one place it is taken from R."""
     return math.atan2(r[3], r[0])
 
 
+def _rotation(r: Mat9) -> Rotation:
+    return Rotation.from_matrix(np.asarray(r, dtype=float).reshape(3, 3))
+
+
 def euler_from_rot(r: Mat9) -> Vec3:
-    """(roll, pitch, yaw) in rad, ZYX convention, of R."""
-    return (math.atan2(r[7], r[8]), math.asin(max(-1.0, min(1.0, -r[6]))), math.atan2(r[3], r[0]))
+    """(roll, pitch, yaw) in rad, ZYX convention (yaw, then pitch, then roll; the inverse of
+    :func:`rot_from_euler`), of R, by scipy's ``Rotation.as_euler("ZYX")``. At gimbal lock (pitch ±π/2)
+    roll is 0."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # scipy warns at gimbal lock; the convention above holds
+        yaw, pitch, roll = _rotation(r).as_euler("ZYX")
+    return float(roll), float(pitch), float(yaw)
 
 
-def quat_from_rot(r: Mat9) -> Vec4:
-    """Unit quaternion (w, x, y, z), Hamilton convention, body → NED, of R."""
-    m00, m01, m02, m10, m11, m12, m20, m21, m22 = r
-    tr = m00 + m11 + m22
-    if tr > 0.0:
-        s = math.sqrt(tr + 1.0) * 2.0
-        return (0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s)
-    if m00 > m11 and m00 > m22:
-        s = math.sqrt(1.0 + m00 - m11 - m22) * 2.0
-        return ((m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s)
-    if m11 > m22:
-        s = math.sqrt(1.0 + m11 - m00 - m22) * 2.0
-        return ((m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s)
-    s = math.sqrt(1.0 + m22 - m00 - m11) * 2.0
-    return ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
+def quat_wxyz_from_rot(r: Mat9) -> Vec4:
+    """Unit quaternion (w, x, y, z), scalar first, Hamilton convention, body → NED, of R, with w ≥ 0
+    (scipy's canonical form; q and −q are the same rotation)."""
+    w, x, y, z = _rotation(r).as_quat(canonical=True, scalar_first=True)
+    return float(w), float(x), float(y), float(z)
 
 
 def initial_state(*, yaw_rad: float = 0.0) -> RigidBodyState:
@@ -234,7 +243,7 @@ def step(state: RigidBodyState, motor_cmd_n: Vec4, phys: PhysicalParams, n_steps
             pz = 0.0
             vx = vy = vz = 0.0
             wp = wq = wr = 0.0
-            r = _level(math.atan2(r[3], r[0]))
+            r = _level(yaw_from_rot(r))
             grounded = True
     if grounded:
         pz = 0.0

@@ -151,7 +151,7 @@ class MissionRunner:
             b = ctx.body
             # Hold where the last item put its target (the vehicle is already inside its radius).
             pos = self._last_sp.pos_ned_m if self._last_sp is not None and not b.on_ground else b.pos_ned_m
-            self._final = Hold(pos, _yaw(b))
+            self._final = Hold(pos, b.yaw_rad)
             self._nav = None
             return False
         self._begin(ctx, self.current_seq + 1)
@@ -166,7 +166,7 @@ class MissionRunner:
         item = self.mission.items[seq]
         self._phases, self._arrival = self._plan(ctx, item)
         if not self._phases:  # instantaneous item (DO_*): reached at once
-            self._phases = [lambda: Hold(ctx.body.pos_ned_m, _yaw(ctx.body))]
+            self._phases = [lambda: Hold(ctx.body.pos_ned_m, ctx.body.yaw_rad)]
 
     def _plan(self, ctx: NavContext, item: MissionItem) -> tuple[list[Phase], Callable[[], bool]]:
         body = ctx.body
@@ -184,7 +184,7 @@ class MissionRunner:
                 return abs(-ctx.body.pos_ned_m[2] - alt) <= TAKEOFF_ACCEPT_M or -ctx.body.pos_ned_m[2] > alt
 
             if -body.pos_ned_m[2] >= alt:
-                return [lambda: Hold(ctx.body.pos_ned_m, _yaw(ctx.body))], lambda: True
+                return [lambda: Hold(ctx.body.pos_ned_m, ctx.body.yaw_rad)], lambda: True
             return [lambda: ctx.climb_to(alt)], took_off
         if cmd == Cmd.NAV_WAYPOINT:
             target = item_target_ned(item, ctx.home, body.pos_ned_m)
@@ -208,7 +208,7 @@ class MissionRunner:
         if cmd == Cmd.NAV_RETURN_TO_LAUNCH:
             alt = max(ctx.params.autopilot.rtl_alt_m, -body.pos_ned_m[2])
             return self._landing(ctx, [lambda: ctx.climb_to(alt), lambda: ctx.leg_to((0.0, 0.0, -alt))])
-        return [lambda: Hold(ctx.body.pos_ned_m, _yaw(ctx.body))], lambda: True
+        return [lambda: Hold(ctx.body.pos_ned_m, ctx.body.yaw_rad)], lambda: True
 
     def _landing(self, ctx: NavContext, before: list[Phase]) -> tuple[list[Phase], Callable[[], bool]]:
         def landed() -> bool:
@@ -216,10 +216,5 @@ class MissionRunner:
             return True
 
         if ctx.body.on_ground:
-            return [lambda: Hold(ctx.body.pos_ned_m, _yaw(ctx.body))], landed
+            return [lambda: Hold(ctx.body.pos_ned_m, ctx.body.yaw_rad)], landed
         return [*before, ctx.descend_here], landed
-
-
-def _yaw(body: RigidBodyState) -> float:
-    r = body.rot_body_to_ned
-    return math.atan2(r[3], r[0])

@@ -16,12 +16,22 @@ Inputs carry a ``peer`` (link id, system id, component id); outputs are :data:`O
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Protocol
 
 from vehicle_sim.mission import Mission, MissionItem, MissionResult, validate_item
 
-__all__ = ["Peer", "SendRequest", "SendAck", "SendCount", "SendItem", "Out", "MissionServer"]
+__all__ = [
+    "Peer",
+    "SendRequest",
+    "SendAck",
+    "SendCount",
+    "SendItem",
+    "Out",
+    "MissionStore",
+    "MissionServer",
+    "UploadStats",
+]
 
 Peer = tuple[int, int, int]
 
@@ -75,34 +85,47 @@ class UploadStats:
     abandoned: int = 0
 
 
+class MissionStore(Protocol):
+    """Where the stored mission lives (the autopilot's mission runner): read for downloads, replaced when an
+    upload completes or on a clear."""
+
+    @property
+    def mission(self) -> Mission: ...
+    def set_mission(self, mission: Mission) -> None: ...
+
+
 class MissionServer:
-    """Holds the stored mission and any upload in progress; ``commit`` hears of every new stored mission."""
+    """Runs uploads and downloads against ``store``, which owns the stored mission; this keeps only the
+    upload in progress."""
 
     def __init__(
         self,
         *,
         capacity: int,
-        commit: Callable[[Mission], None],
-        timeout_s: float = 1.5,
-        max_retries: int = 5,
+        store: MissionStore,
+        timeout_s: float,
+        max_retries: int,
     ) -> None:
         if capacity < 1:
             raise ValueError(f"capacity must be at least 1, got {capacity!r}")
         self.capacity = capacity
-        self.mission = Mission()
         self.stats = UploadStats()
-        self._commit = commit
+        self._store_to = store
         self._timeout_s = timeout_s
         self._max_retries = max_retries
         self._up: _Upload | None = None
+
+    @property
+    def mission(self) -> Mission:
+        """The stored mission (``store``'s)."""
+        return self._store_to.mission
 
     @property
     def uploading(self) -> bool:
         return self._up is not None
 
     def _store(self, mission: Mission) -> None:
-        self.mission = mission
-        self._commit(mission)
+        self._store_to.set_mission(mission)
 
     def on_count(self, peer: Peer, count: int, mission_type: int, now_s: float) -> list[Out]:
         if mission_type != 0:

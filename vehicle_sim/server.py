@@ -123,7 +123,7 @@ class MavlinkServer:
         self._links: dict[int, _Link] = {}
         self.missions = MissionServer(
             capacity=vehicle.params.autopilot.mission_capacity,
-            commit=vehicle.autopilot.set_mission,
+            store=vehicle.autopilot,
             timeout_s=mission_timeout_s,
             max_retries=mission_retries,
         )

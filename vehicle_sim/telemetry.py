@@ -18,7 +18,7 @@ def take_snapshot(v: Vehicle, *, comm_errors: int, unsigned_rejected: int, badsi
     lat, lon, alt = ned_to_geodetic(b.pos_ned_m, v.home)
     roll, pitch, yaw = euler_from_rot(b.rot_body_to_ned)
     bat = v.battery()
-    mission = ap.runner.mission
+    mission = ap.mission
     phys = v.params.physical
     return Snapshot(
         time_boot_ms=int(v.t_s * 1000.0),

@@ -5,7 +5,7 @@ Payload (schema ``skelnav.vehicle_sim.truth``, version 1)::
 
     {"schema": ..., "version": 1, "vehicle_id": str, "t_s": simulated s since boot,
      "home": {"lat_deg", "lon_deg", "alt_m"}, "pos_ned_m": [n, e, d], "vel_ned_m_s": [...],
-     "quat_wxyz": [w, x, y, z] (body → NED), "omega_body_rad_s": [p, q, r],
+     "quat_wxyz": [w, x, y, z] (body → NED, w ≥ 0), "omega_body_rad_s": [p, q, r],
      "motor_thrust_n": [4], "on_ground": bool, "armed": bool, "mode": int (ArduCopter custom mode)}
 """
 
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 
-from vehicle_sim.dynamics import quat_from_rot
+from vehicle_sim.dynamics import quat_wxyz_from_rot
 from vehicle_sim.errors import LinkError
 from vehicle_sim.vehicle import Vehicle
 
@@ -37,7 +37,7 @@ def truth_payload(vehicle_id: str, v: Vehicle) -> str:
             "home": {"lat_deg": v.home.lat_deg, "lon_deg": v.home.lon_deg, "alt_m": v.home.alt_m},
             "pos_ned_m": list(b.pos_ned_m),
             "vel_ned_m_s": list(b.vel_ned_m_s),
-            "quat_wxyz": list(quat_from_rot(b.rot_body_to_ned)),
+            "quat_wxyz": list(quat_wxyz_from_rot(b.rot_body_to_ned)),
             "omega_body_rad_s": list(b.omega_body_rad_s),
             "motor_thrust_n": list(b.motor_thrust_n),
             "on_ground": b.on_ground,

@@ -38,7 +38,7 @@ class Vehicle:
         self.home = home
         self.body: RigidBodyState = initial_state(yaw_rad=yaw_rad)
         self.cstate = ControllerState()
-        self.autopilot = Autopilot(params, home, self.body)
+        self.autopilot = Autopilot(self)  # reads params, home and body from here: one owner each
         self.t_s = 0.0
         self.consumed_mah = 0.0
         self.current_a = params.battery.idle_current_a
@@ -50,9 +50,8 @@ class Vehicle:
             )
 
     def set_params(self, params: VehicleParams) -> None:
-        """Use ``params`` from the next control tick on (controller and autopilot read the same object)."""
+        """Use ``params`` from the next control tick on (controller and autopilot read this one object)."""
         self.params = params
-        self.autopilot.params = params
 
     def advance_frame(self, wall_s: float) -> None:
         """Simulate one autopilot period; ``wall_s`` is the wall clock, for the ground-link failsafe."""
@@ -61,7 +60,7 @@ class Vehicle:
         ctrl_dt = phys.control_dt_s
         n_phys = phys.physics_steps_per_control
         n_ctrl = round(AUTOPILOT_DT_S / ctrl_dt)
-        sp = self.autopilot.update(AUTOPILOT_DT_S, self.body, wall_s)
+        sp = self.autopilot.update(AUTOPILOT_DT_S, wall_s)
         motors = self.autopilot.motor_state()
         body = self.body
         cstate = self.cstate

@@ -7,7 +7,16 @@ import math
 import numpy as np
 import pytest
 
-from vehicle_sim.dynamics import RigidBodyState, derivative, initial_state, rot_from_euler, step
+from vehicle_sim.dynamics import (
+    RigidBodyState,
+    derivative,
+    euler_from_rot,
+    initial_state,
+    quat_wxyz_from_rot,
+    rot_from_euler,
+    step,
+    yaw_from_rot,
+)
 from vehicle_sim.motors import mix, moments_from_thrusts
 from vehicle_sim.params import load_vehicle_params
 
@@ -110,10 +119,44 @@ def test_resting_on_the_ground_never_sinks() -> None:
     )
     s = step(falling, (0.0,) * 4, PH, 3000)
     assert s.on_ground and s.pos_ned_m[2] == 0.0 and s.vel_ned_m_s == (0.0, 0.0, 0.0)
-    assert math.atan2(s.rot_body_to_ned[3], s.rot_body_to_ned[0]) == pytest.approx(0.7)  # levelled, yaw kept
+    assert s.yaw_rad == pytest.approx(0.7)  # levelled, yaw kept
     assert s.rot_body_to_ned[8] == pytest.approx(1.0)
 
 
 def test_lift_off_once_thrust_exceeds_weight() -> None:
     s = step(initial_state(), (HOVER_N * 1.2,) * 4, PH, 500)
     assert not s.on_ground and s.pos_ned_m[2] < -0.05
+
+
+def _hand_quat_wxyz(r: tuple[float, ...]) -> np.ndarray:
+    """The simulator's former hand-written R → quaternion (w, x, y, z), kept here as the reference."""
+    m00, m01, m02, m10, m11, m12, m20, m21, m22 = r
+    tr = m00 + m11 + m22
+    if tr > 0.0:
+        s = math.sqrt(tr + 1.0) * 2.0
+        q = (0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s)
+    elif m00 > m11 and m00 > m22:
+        s = math.sqrt(1.0 + m00 - m11 - m22) * 2.0
+        q = ((m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s)
+    elif m11 > m22:
+        s = math.sqrt(1.0 + m11 - m00 - m22) * 2.0
+        q = ((m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s)
+    else:
+        s = math.sqrt(1.0 + m22 - m00 - m11) * 2.0
+        q = ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
+    return np.array(q)
+
+
+def test_telemetry_angles_by_scipy_equal_the_former_hand_formulas() -> None:
+    rng = np.random.default_rng(7)
+    for _ in range(2000):
+        roll, yaw = rng.uniform(-math.pi, math.pi, 2)
+        pitch = rng.uniform(-1.5, 1.5)
+        r = rot_from_euler(roll, pitch, yaw)
+        hand = (math.atan2(r[7], r[8]), math.asin(max(-1.0, min(1.0, -r[6]))), math.atan2(r[3], r[0]))
+        assert np.allclose(euler_from_rot(r), hand, rtol=0.0, atol=1e-12)
+        assert euler_from_rot(r)[2] == pytest.approx(yaw_from_rot(r), abs=1e-12)
+        q = np.array(quat_wxyz_from_rot(r))
+        ref = _hand_quat_wxyz(r)
+        ref = ref if ref[0] >= 0.0 else -ref  # the same rotation; scipy's canonical form has w ≥ 0
+        assert q[0] >= 0.0 and np.allclose(q, ref, rtol=0.0, atol=1e-12)

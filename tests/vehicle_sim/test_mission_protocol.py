@@ -104,16 +104,20 @@ def test_item_target_frames() -> None:
 
 
 class Recorder:
+    """A mission store (the autopilot's part) that records every mission set."""
+
     def __init__(self) -> None:
         self.commits: list[Mission] = []
+        self.mission = Mission()
 
-    def __call__(self, m: Mission) -> None:
+    def set_mission(self, m: Mission) -> None:
         self.commits.append(m)
+        self.mission = m
 
 
 def server(capacity: int = 10) -> tuple[MissionServer, Recorder]:
     rec = Recorder()
-    return MissionServer(capacity=capacity, commit=rec, timeout_s=1.5, max_retries=3), rec
+    return MissionServer(capacity=capacity, store=rec, timeout_s=1.5, max_retries=3), rec
 
 
 def upload(ms: MissionServer, items: list[MissionItem], peer=A, t: float = 0.0) -> list:
