@@ -46,7 +46,7 @@ from companion.mavlink.mission_items import (
     MissionItem,
     first_waypoint_seq,
 )
-from companion.mavlink.vehicle import GUIDED, LOITER, Vehicle
+from companion.mavlink.vehicle import AUTO, GUIDED, LOITER, Vehicle
 from companion.roadmap.cspace import cspace_grid
 from companion.roadmap.planners import Planner, PlannerOptions, make_planner
 from companion.roadmap.simplify import clearance_field_px
@@ -55,6 +55,7 @@ __all__ = ["Daemon", "prepare_planner"]
 
 log = logging.getLogger("companion")
 _MISSION_COMPLETE = 5  # MISSION_CURRENT.mission_state
+_DISARMED_GRACE_S = 2.0  # wall s disarmed before the end of the mission: a landing that ended it
 _LANDING_COMMANDS = (MAV_CMD_NAV_LAND, MAV_CMD_NAV_RETURN_TO_LAUNCH)
 
 
@@ -347,6 +348,8 @@ class Daemon:
         deadline = time.monotonic() + self.cfg.mission.mission_timeout_s
         seen = len(v.reached)
         connected = True
+        last_mode = v.state.custom_mode
+        disarmed_at: float | None = None
         while not stop.is_set():
             if time.monotonic() > deadline:
                 self._event("fault", "the mission took longer than mission_timeout_s")
@@ -369,6 +372,25 @@ class Daemon:
                 if reached_end and (not ends_landed or not s.armed):
                     self._mission_done()
                     return 0
+                if s.custom_mode != last_mode:  # a failsafe (or another ground station) took over
+                    if last_mode == AUTO and s.armed:
+                        self._event(
+                            "fault",
+                            f"the vehicle left AUTO for {mode_name(s.custom_mode)} at item {s.mission_seq} "
+                            f"of {n - 1} (its failsafe or another ground station): supervising on",
+                        )
+                    last_mode = s.custom_mode
+                if s.armed or reached_end:
+                    disarmed_at = None
+                elif disarmed_at is None:
+                    disarmed_at = time.monotonic()
+                elif time.monotonic() - disarmed_at > _DISARMED_GRACE_S:  # it will not fly on by itself
+                    self._event(
+                        "fault",
+                        f"the vehicle disarmed in {mode_name(s.custom_mode)} before its mission ended "
+                        f"(item {s.mission_seq} of {n - 1})",
+                    )
+                    return 1
             try:
                 g = self.goals.get(timeout=0.05)
             except queue.Empty:

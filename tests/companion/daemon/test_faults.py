@@ -126,14 +126,14 @@ class Flight:
     rides that out; the failsafe's own behaviour is vehicle_sim's to test.
     """
 
-    def __init__(self, tmp: Path, *, speed_m_s: float = 0.25, **mission: object):
+    def __init__(self, tmp: Path, *, speed_m_s: float = 0.25, gcs_timeout_s: float = 20.0, **mission: object):
         self.cport = local_port()
         self.zport = zenoh_port()
         self.vehicle_id = vehicle_id = unique_id("fault")
         self.relay = UdpRelay(self.cport)
         self.zenoh = ZenohCollector(listen=(f"tcp/127.0.0.1:{self.zport}",))
         self.daemons: list[DaemonProcess] = []
-        vcfg = vehicle_config(tmp / "vehicle.toml", gcs_timeout_s=20.0)
+        vcfg = vehicle_config(tmp / "vehicle.toml", gcs_timeout_s=gcs_timeout_s)
         self.sim = start_sim(
             "--mavlink", f"udpout:127.0.0.1:{self.relay.vehicle_port}", "--speedup", SPEEDUP,
             "--vehicle-config", str(vcfg),
@@ -190,6 +190,29 @@ def test_link_drop_in_flight_is_ridden_out(flight: Flight) -> None:
     assert any("no heartbeat from the vehicle" in line for line in d.lines)
     assert len(flight.relay.sent("MISSION_COUNT")) == 1  # one upload: the mission was kept, not re-sent
     assert kinds.count("upload_done") == 1
+
+
+def test_link_lost_past_the_vehicle_failsafe_ends_in_a_fault(tmp_path: Path) -> None:
+    """Cut 8 s with the vehicle's own failsafe at 5 s: it holds, returns to launch and lands by itself. The
+    companion says so and exits 1 once the vehicle has disarmed, rather than waiting out the mission's
+    half-hour timeout (regression: it waited for a mission end that could no longer come)."""
+    f = Flight(tmp_path, gcs_timeout_s=5.0)
+    try:
+        d = f.daemon("--once")
+        f.wait_event("takeoff", 60.0)
+        time.sleep(0.5)
+        f.relay.pause()
+        time.sleep(8.0)
+        f.relay.resume()
+        assert d.wait(60.0) == 1, d.stderr
+        faults = [e["message"] for e in f.zenoh.events(f.vehicle_id) if e["kind"] == "fault"]
+        assert any("left AUTO for RTL" in m for m in faults), faults
+        assert any("disarmed in RTL before its mission ended" in m for m in faults), faults
+        assert "mission_done" not in f.zenoh.kinds(f.vehicle_id)
+        assert "Traceback" not in d.stderr
+        assert len(f.relay.sent("MISSION_COUNT")) == 1
+    finally:
+        f.close()
 
 
 def test_restart_in_flight_resumes_without_upload_or_arming(flight: Flight) -> None:
