@@ -37,6 +37,7 @@ __all__ = [
     "MavLink",
     "LinkError",
     "CommandError",
+    "Cancelled",
     "HeartbeatInfo",
     "LinkHealth",
     "check_url",
@@ -60,6 +61,10 @@ MAV_RESULT_NAMES = {
 
 class LinkError(SkelNavError):
     """The link cannot be opened, or the vehicle does not answer in time."""
+
+
+class Cancelled(LinkError):
+    """A wait given up because the link's ``cancel`` event was set (SIGINT/SIGTERM)."""
 
 
 class CommandError(LinkError):
@@ -141,8 +146,10 @@ class MavLink:
         source_component: int = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER,
         target_system: int | None = None,
         signing_key: bytes | None = None,
+        cancel: threading.Event | None = None,
     ) -> None:
         check_url(url)
+        self.cancel = cancel  # when set, every wait of this link (and of its Vehicle) ends with Cancelled
         self.url = url
         self.source_system = source_system
         self.source_component = source_component
@@ -301,6 +308,7 @@ class MavLink:
         """Wait for the vehicle's heartbeat; LinkError after ``timeout_s``."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
+            self.check_cancel()
             hb = self._latest.get("HEARTBEAT")
             if hb is not None and self.target_system is not None:
                 return HeartbeatInfo(self.target_system, self.target_component, hb.autopilot, hb.type)
@@ -323,6 +331,7 @@ class MavLink:
         with self.subscription([msg_type]) as q:
             next_ask = 0.0
             while (left := deadline - time.monotonic()) > 0:
+                self.check_cancel()
                 if request_id is not None and time.monotonic() >= next_ask:
                     self.send_command(mavlink.MAV_CMD_REQUEST_MESSAGE, float(request_id))
                     next_ask = time.monotonic() + 1.0
@@ -378,6 +387,11 @@ class MavLink:
 
     def set_message_interval(self, msg_id: int, rate_hz: float) -> None:
         self.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), 1e6 / rate_hz)
+
+    def check_cancel(self) -> None:
+        """Raise Cancelled once the link's ``cancel`` event is set."""
+        if self.cancel is not None and self.cancel.is_set():
+            raise Cancelled(f"stopped while waiting on {self.url}")
 
     # -- state ------------------------------------------------------------------------------------------
     def health(self) -> LinkHealth:

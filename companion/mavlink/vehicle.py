@@ -131,6 +131,7 @@ class Vehicle:
     def wait_until(self, cond, timeout_s: float, what: str) -> None:
         deadline = time.monotonic() + timeout_s
         while not cond(self.state):
+            self.link.check_cancel()
             if time.monotonic() > deadline:
                 raise LinkError(f"{what}: not done within {timeout_s:g} s")
             time.sleep(0.02)
