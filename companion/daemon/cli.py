@@ -159,7 +159,9 @@ def _cmd_upload(args: argparse.Namespace) -> int:
         args.method, PlannerOptions(k=args.k, skelunet_model=model, robot_radius_m=radius_m)
     )
     planner.prepare(grid)
-    shape = MissionShape(args.alt_m, args.speed_m_s, args.end, args.acceptance_radius_m)
+    shape = MissionShape(
+        args.alt_m, args.speed_m_s, args.end, args.acceptance_radius_m, robot_radius_m=radius_m
+    )
     anchor_arg = None if args.anchor is None else parse_anchor(args.anchor)
     link = None
     home: tuple[float, float, float] | None = None

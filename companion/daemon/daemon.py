@@ -38,7 +38,7 @@ from companion.maps.grid import OccupancyGrid
 from companion.maps.io import load_map
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.mavlink.geodesy import MapAnchor
-from companion.mavlink.link import LinkError, MavLink, load_signing_key
+from companion.mavlink.link import Cancelled, LinkError, MavLink, load_signing_key
 from companion.mavlink.mission_client import MissionClient, MissionError, MissionProtocolTiming
 from companion.mavlink.mission_items import (
     MAV_CMD_NAV_LAND,
@@ -99,16 +99,20 @@ class Daemon:
         self._vehicle: Vehicle | None = None
         self._bridge: TelemetryBridge | None = None
         self._clearance: np.ndarray | None = None
+        self._reached_from: int | None = None  # MISSION_ITEM_REACHED count when the flight's mission began
         self._cgrid: OccupancyGrid | None = None
         self.planner_radius_m = cfg.planner.radius_m()
         self.timings_ms: dict[str, float] = {}
         # (wall s, vehicle s, distance m) when the flight started
+        self._stop: threading.Event | None = None
         self._flight_t0: tuple[float, float, float] = (time.monotonic(), math.nan, 0.0)
 
     # -- the whole run -------------------------------------------------------------------------------------
     def run(self, stop: threading.Event, *, goal: pl.Goal | None = None) -> int:
-        """Run until the mission ends (``once``) or ``stop`` is set. Returns an exit code."""
+        """Run until the mission ends (``once``) or ``stop`` is set. Returns an exit code (130 when ``stop``
+        ended a wait)."""
         cfg = self.cfg
+        self._stop = stop
         signing = (
             None if cfg.mavlink.signing_key_file is None else load_signing_key(cfg.mavlink.signing_key_file)
         )
@@ -141,6 +145,9 @@ class Daemon:
             if first is not None:
                 self.goals.put(first)
             return self._serve(stop)
+        except Cancelled as exc:
+            log.warning("%s", exc)
+            return 130
         finally:
             self._shutdown(stop)
 
@@ -191,7 +198,7 @@ class Daemon:
         m = self.cfg.mavlink
         self._link = MavLink(
             m.url, baud=m.baud, source_system=m.source_system, source_component=m.source_component,
-            signing_key=signing,
+            signing_key=signing, cancel=self._stop,
         )  # fmt: skip
         hb = self._link.wait_heartbeat(m.connect_timeout_s)
         self._vehicle = Vehicle(self._link)
@@ -266,7 +273,9 @@ class Daemon:
             self._check_goal_cell(g)
             start, here_m = self._current_cell(in_flight=in_flight)
             m = self.cfg.mission
-            shape = MissionShape(m.alt_rel_m, m.speed_m_s, m.end, m.acceptance_radius_m)
+            shape = MissionShape(
+                m.alt_rel_m, m.speed_m_s, m.end, m.acceptance_radius_m, robot_radius_m=self.planner_radius_m
+            )
             plan = plan_mission(
                 self.planner, self.grid, self.anchor, start, g, shape=shape, home_geo=self.home,
                 clearance=self._clearance, first_waypoint_m=here_m if in_flight else None,
@@ -315,6 +324,9 @@ class Daemon:
             self._flight_t0 = (time.monotonic(), v.state.t_boot_s, v.state.distance_m)
             v.takeoff(m.alt_rel_m, timeout_s=m.takeoff_timeout_s)
             self._event("takeoff", f"took off to {m.alt_rel_m:g} m")
+            # the take-off, the speed and a first waypoint at the vehicle's cell are reached at once,
+            # often before start_mission's acknowledgements: the supervision reports them from here
+            self._reached_from = len(v.reached)
             v.start_mission()
         except LinkError as exc:
             self._event("fault", f"could not start the flight: {exc}")
@@ -346,7 +358,8 @@ class Daemon:
         n = len(self.mission)
         ends_landed = self.mission[-1].command in _LANDING_COMMANDS
         deadline = time.monotonic() + self.cfg.mission.mission_timeout_s
-        seen = len(v.reached)
+        seen = len(v.reached) if self._reached_from is None else self._reached_from
+        self._reached_from = None
         connected = True
         last_mode = v.state.custom_mode
         disarmed_at: float | None = None
