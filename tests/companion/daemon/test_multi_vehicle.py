@@ -83,6 +83,15 @@ def test_two_vehicles_through_one_router_keep_to_their_own_keys(tmp_path: Path) 
             )
             assert f"vehicle system {v['sysid']} " in connected["message"]
             (plan,) = [s.body for s in mine if s.key.endswith("/plan")]
+            items = next(
+                s.body["items"] for s in mine if s.key.endswith("/events") and s.body["kind"] == "upload_done"
+            )
+            reached = [
+                s.body["seq"]
+                for s in mine
+                if s.key.endswith("/events") and s.body["kind"] == "waypoint_reached"
+            ]
+            assert reached == list(range(1, items)), (vid, reached)  # each flown item, once, in order
             assert plan["start_px"] == list(v["home_px"]) and plan["goal_px"] == list(v["goal_px"])
             poses = [s.body for s in mine if s.key.endswith("/telemetry/pose")]
             assert len(poses) > 50
