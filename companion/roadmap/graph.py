@@ -27,8 +27,10 @@ from companion.maps.grid import OccupancyGrid
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.roadmap.collision import segment_collides, segments_collide
 from companion.roadmap.components import component_ids
+from companion.roadmap.costs import edge_clearance_px
 from companion.roadmap.gridpaths import nearest_path
 from companion.roadmap.polygons import obstacle_polygons
+from companion.roadmap.search import RoadmapSearch
 
 __all__ = ["Roadmap", "RoadmapPath", "knn_edges", "check_query", "DEFAULT_K"]
 
@@ -158,6 +160,18 @@ class Roadmap:
         return indptr.tolist(), dst.tolist(), np.hypot(d[:, 0], d[:, 1]).tolist()
 
     @cached_property
+    def search(self) -> RoadmapSearch:
+        """The graph as a compiled-search kernel (:mod:`companion.roadmap.search`), built on first use; edge
+        clearances for ``clearance_weight`` > 0 are computed on the first such query."""
+        lengths = np.hypot(*(self.vertices_rc[self.edges[:, 0]] - self.vertices_rc[self.edges[:, 1]]).T)
+        return RoadmapSearch(
+            self.vertex_count,
+            self.edges,
+            lengths.astype(np.float64),
+            edge_clearance=lambda: edge_clearance_px(self.grid.free, self.vertices_rc, self.edges),
+        )
+
+    @cached_property
     def obstacles(self) -> list[Polygon]:
         """The obstacles as exact polygons (SEEK_CORNERS + CONNECT_POLYGON, image frame, cells), traced on
         first use: the edge check works on the grid itself, so a build does not need them."""
@@ -176,8 +190,13 @@ class Roadmap:
         return component_ids(self.vertex_count, self.edges)
 
     # ----------------------------------------------------------------------------------------------
-    def query(self, start_rc: tuple[int, int], goal_rc: tuple[int, int]) -> RoadmapPath:
+    def query(
+        self, start_rc: tuple[int, int], goal_rc: tuple[int, int], *, clearance_weight: float = 0.0
+    ) -> RoadmapPath:
         """Plan from cell ``start_rc`` to cell ``goal_rc`` (row, col) on this roadmap.
+
+        ``clearance_weight`` W ≥ 0 trades length for clearance (:mod:`companion.roadmap.costs`): 0 gives
+        the shortest path on the roadmap.
 
         Raises
         ------
@@ -194,7 +213,7 @@ class Roadmap:
         s_v, s_lead = self._join(s, rs, "start")
         g_v, g_lead = self._join(g, rg, "goal")
         t1 = time.perf_counter()
-        chain, _ = self._astar(s_v, g_v)
+        chain = self.search.path(s_v, g_v, clearance_weight=clearance_weight).chain
         t2 = time.perf_counter()
         pts = np.concatenate(
             [

@@ -25,6 +25,7 @@ from companion.errors import InputError
 from companion.maps.grid import OccupancyGrid
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.roadmap.build import build_roadmap
+from companion.roadmap.costs import check_clearance_weight
 from companion.roadmap.cspace import RADIUS_TOL_PX, RobotSpace, check_radius_m
 from companion.roadmap.graph import DEFAULT_K, Roadmap, check_query
 from companion.roadmap.grid_astar import grid_astar
@@ -74,9 +75,19 @@ class PlannerOptions:
             "obstacle (0: a point robot, the paper's experiment)"
         },
     )
+    clearance_weight: float = field(
+        default=0.0,
+        metadata={
+            "help": "roadmap methods: trade length for clearance, minimising length x (1 + W / least "
+            "clearance in cells); a larger W never gives a narrower path (0: the shortest path)",
+            "metavar": "W",
+        },
+    )
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "robot_radius_m", check_radius_m(self.robot_radius_m, "--robot-radius-m"))
+        weight = check_clearance_weight(self.clearance_weight, "--clearance-weight")
+        object.__setattr__(self, "clearance_weight", weight)
         if self.k < 1:
             raise InputError(f"k must be at least 1, got {self.k}")
         if self.maprm_samples < 1:
@@ -186,7 +197,7 @@ class _RoadmapPlanner:
         rm = self.roadmap
         if self.space is not None:
             self.space.check_query(start_rc, goal_rc)  # a disc's own refusals, with the reason
-        found = rm.query(start_rc, goal_rc)
+        found = rm.query(start_rc, goal_rc, clearance_weight=self.options.clearance_weight)
         result = PlanResult(
             self.name, found.path_rc, found.length_px, dict(found.timings_ms), rm.vertex_count, rm.edge_count
         )

@@ -1,0 +1,177 @@
+"""Graph search kernels of a roadmap query: compiled Dijkstra, and the clearance-weighted search.
+
+:class:`RoadmapSearch` holds a roadmap's graph once as a SciPy CSR matrix (built lazily by
+:class:`~companion.roadmap.graph.Roadmap`) and answers vertex-to-vertex queries with SciPy's compiled
+Dijkstra (``scipy.sparse.csgraph.dijkstra``). On the k-NN skeleton roadmaps of this project a full
+compiled Dijkstra from the start vertex costs less than the pure-Python A* it replaces, which pays about a
+microsecond per relaxed edge: the answer is the same shortest path (the same length; the same vertex
+sequence unless two paths tie).
+
+The roadmap's vertices all have degree ≥ k (every vertex is joined to its k nearest neighbours where the
+segment is free), so a skeleton roadmap has no chains of degree-2 vertices to contract into a junction graph;
+the compiled kernel is what makes the query fast.
+
+:meth:`RoadmapSearch.path` with a clearance weight W > 0 minimises J_W(P) = L(P)·(1 + W·f(μ(P)))
+(:mod:`companion.roadmap.costs`) exactly, by searching the subgraphs of edges with clearance ≥ t for the
+few levels t that matter:
+
+1. P₀ = the shortest path (all edges); keep the best J so far.
+2. Given Pᵢ, the next level tᵢ₊₁ is the smallest edge clearance > μ(Pᵢ); Pᵢ₊₁ = the shortest path on the
+   edges with clearance ≥ tᵢ₊₁. Stop when there is none (the bottleneck cannot widen) or when
+   L(Pᵢ)·(1 + W·f(c_max)) ≥ J_best (no path through wider edges can be shorter than Pᵢ, nor cheaper).
+
+Every path Q is matched by some Pᵢ with L(Pᵢ) ≤ L(Q) and μ(Pᵢ) ≥ μ(Q) (take the last level tᵢ ≤ μ(Q)),
+so the best Pᵢ minimises J_W. Each subgraph search weighs edges by their length, so the Euclidean distance
+stays an admissible heuristic for any A* over it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from companion.errors import NoPathError
+from companion.roadmap.costs import check_clearance_weight, path_cost
+
+__all__ = ["RoadmapSearch", "SearchResult", "NO_PATH_REASON"]
+
+NO_PATH_REASON = "the roadmap does not join start and goal (its components are not repaired)"
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """A searched chain: vertex ids, its length and least edge clearance (cells), the searches it took."""
+
+    chain: list[int]
+    length_px: float
+    min_clearance_px: float
+    searches: int
+
+
+class RoadmapSearch:
+    """A roadmap's graph ready to search.
+
+    Parameters
+    ----------
+    vertex_count : int
+    edges : int (E, 2) vertex indices
+    lengths_px : float (E,) edge lengths, cells (> 0)
+    edge_clearance : callable returning float (E,), optional
+        The clearance of every edge (:func:`companion.roadmap.costs.edge_clearance_px`), called on the first
+        query with a clearance weight > 0 (a distance transform of the map: not needed otherwise).
+    """
+
+    def __init__(
+        self,
+        vertex_count: int,
+        edges: np.ndarray,
+        lengths_px: np.ndarray,
+        *,
+        edge_clearance: Callable[[], np.ndarray] | None = None,
+    ) -> None:
+        n = int(vertex_count)
+        edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+        lengths = np.asarray(lengths_px, dtype=np.float64).reshape(-1)
+        if lengths.shape[0] != edges.shape[0]:
+            raise ValueError(f"{edges.shape[0]} edges but {lengths.shape[0]} lengths")
+        self.vertex_count = n
+        src = np.concatenate([edges[:, 0], edges[:, 1]])
+        dst = np.concatenate([edges[:, 1], edges[:, 0]])
+        order = np.argsort(src, kind="stable")
+        self._arc_edge = np.concatenate([np.arange(len(edges)), np.arange(len(edges))])[order]
+        self._dst = dst[order]
+        self._arc_len = lengths[self._arc_edge]
+        self._indptr = np.searchsorted(src[order], np.arange(n + 1))
+        self._graph = csr_matrix((self._arc_len, self._dst, self._indptr), shape=(n, n))
+        keys = src[order] * n + self._dst
+        self._arc_keys_order = np.argsort(keys, kind="stable")
+        self._arc_keys_sorted = keys[self._arc_keys_order]
+        self._edge_clearance = edge_clearance
+        self._arc_clear: np.ndarray | None = None
+        self._levels: np.ndarray | None = None
+
+    # ----------------------------------------------------------------------------------------------
+    def _clearances(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._arc_clear is None:
+            if self._edge_clearance is None:
+                raise ValueError("this search was built without edge clearances")
+            clear = np.asarray(self._edge_clearance(), dtype=np.float64).reshape(-1)
+            self._arc_clear = clear[self._arc_edge]
+            self._levels = np.unique(clear)
+        assert self._levels is not None
+        return self._arc_clear, self._levels
+
+    def _shortest(self, s: int, g: int, graph: csr_matrix) -> tuple[list[int], float] | None:
+        dist, pred = dijkstra(graph, directed=True, indices=s, return_predecessors=True)
+        length = float(dist[g])
+        if not math.isfinite(length):
+            return None
+        chain = [g]
+        v = g
+        while v != s:
+            v = int(pred[v])
+            chain.append(v)
+        return chain[::-1], length
+
+    def _chain_clearance(self, chain: list[int]) -> float:
+        """μ of a vertex chain: the least clearance of its edges (inf for a single vertex)."""
+        arc_clear, _ = self._clearances()
+        if len(chain) < 2:
+            return math.inf
+        c = np.asarray(chain, dtype=np.int64)
+        pos = np.searchsorted(self._arc_keys_sorted, c[:-1] * self.vertex_count + c[1:])
+        return float(arc_clear[self._arc_keys_order[pos]].min())
+
+    # ----------------------------------------------------------------------------------------------
+    def shortest(self, s: int, g: int, *, min_clearance_px: float | None = None) -> tuple[list[int], float]:
+        """The shortest vertex chain from s to g (on the edges with clearance ≥ ``min_clearance_px`` when
+        given) and its length in cells; NoPathError when they are not joined."""
+        if s == g:
+            return [s], 0.0
+        graph = self._graph
+        if min_clearance_px is not None:
+            arc_clear, _ = self._clearances()
+            data = np.where(arc_clear >= min_clearance_px, self._arc_len, np.inf)
+            graph = csr_matrix((data, self._dst, self._indptr), shape=graph.shape)
+        found = self._shortest(s, g, graph)
+        if found is None:
+            raise NoPathError(NO_PATH_REASON)
+        return found
+
+    def path(self, s: int, g: int, *, clearance_weight: float = 0.0) -> SearchResult:
+        """The chain minimising J_W (module docstring) from vertex s to vertex g; NoPathError when none.
+
+        With W = 0 the shortest chain; its clearance is then only computed when the edge clearances are
+        already known (else reported as NaN)."""
+        w = check_clearance_weight(clearance_weight)
+        chain, length = self.shortest(s, g)
+        if w == 0.0 or s == g:
+            mu = self._chain_clearance(chain) if self._arc_clear is not None else math.nan
+            return SearchResult(chain, length, mu, 1)
+        arc_clear, levels = self._clearances()
+        mu = self._chain_clearance(chain)
+        best = SearchResult(chain, length, mu, 1)
+        best_j = path_cost(length, mu, w)
+        floor = 1.0 + w / float(levels[-1]) if levels.size and levels[-1] > 0 else 1.0
+        searches = 1
+        while True:
+            i = int(np.searchsorted(levels, mu, side="right"))
+            if i >= levels.size or length * floor >= best_j:
+                break
+            t = float(levels[i])
+            data = np.where(arc_clear >= t, self._arc_len, np.inf)
+            found = self._shortest(s, g, csr_matrix((data, self._dst, self._indptr), shape=self._graph.shape))
+            searches += 1
+            if found is None:
+                break
+            chain, length = found
+            mu = self._chain_clearance(chain)
+            j = path_cost(length, mu, w)
+            if j <= best_j:  # a tie goes to the wider path
+                best, best_j = SearchResult(chain, length, mu, searches), j
+        return SearchResult(best.chain, best.length_px, best.min_clearance_px, searches)
