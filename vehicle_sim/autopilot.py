@@ -19,7 +19,7 @@ from typing import Protocol
 from vehicle_sim.controller import Setpoint
 from vehicle_sim.dynamics import RigidBodyState
 from vehicle_sim.geo import Home
-from vehicle_sim.mission import Mission
+from vehicle_sim.mission import MAX_SPEED_M_S, Mission
 from vehicle_sim.mission_exec import MissionRunner, MissionState
 from vehicle_sim.navigation import Descend, Hold, Leg, Nav
 from vehicle_sim.params import VehicleParams
@@ -31,7 +31,10 @@ __all__ = [
     "LandedState",
     "ItemReached",
     "StatusText",
+    "Severity",
     "VehicleView",
+    "FACE_ALONG_LEG_MIN_M",
+    "MAX_TAKEOFF_ALT_M",
     "Autopilot",
 ]
 
@@ -78,15 +81,29 @@ class ItemReached:
     seq: int
 
 
+class Severity(IntEnum):
+    """MAV_SEVERITY of a status text."""
+
+    CRITICAL = 2
+    WARNING = 4
+    INFO = 6
+
+
 @dataclass(frozen=True)
 class StatusText:
-    severity: int  # MAV_SEVERITY: 2 critical, 4 warning, 6 info
+    severity: Severity
     text: str
 
 
 Event = ItemReached | StatusText
 
 _ARMABLE_MODES = frozenset({Mode.GUIDED, Mode.LOITER, Mode.AUTO})
+
+FACE_ALONG_LEG_MIN_M = 2.0
+"""A leg (without a commanded yaw) at least this long horizontally turns the nose along it; a shorter one
+keeps the current heading."""
+MAX_TAKEOFF_ALT_M = 1000.0
+"""The highest take-off altitude accepted, m above home."""
 
 
 class VehicleView(Protocol):
@@ -146,7 +163,8 @@ class Autopilot:
         start = b.pos_ned_m
         dn, de = end_ned_m[0] - start[0], end_ned_m[1] - start[1]
         if yaw_rad is None:
-            yaw_rad = math.atan2(de, dn) if math.hypot(dn, de) > 2.0 else self._last_sp.yaw_rad
+            far = math.hypot(dn, de) > FACE_ALONG_LEG_MIN_M
+            yaw_rad = math.atan2(de, dn) if far else self._last_sp.yaw_rad
         d = math.dist(start, end_ned_m)
         v0 = 0.0
         if d > 1e-6:
@@ -196,7 +214,7 @@ class Autopilot:
         if self.armed:
             self.armed = False
             self._want_flight = False
-            self.events.append(StatusText(6, "Landed, disarmed"))
+            self.events.append(StatusText(Severity.INFO, "Landed, disarmed"))
 
     # -- commands -------------------------------------------------------------------------------------------
     def arm(self, *, force: bool = False) -> CmdResult:
@@ -204,32 +222,32 @@ class Autopilot:
             return CmdResult.ACCEPTED
         if not force:
             if self.mode not in _ARMABLE_MODES:
-                self.events.append(StatusText(2, f"Arm: mode {self.mode.name} not armable"))
+                self.events.append(StatusText(Severity.CRITICAL, f"Arm: mode {self.mode.name} not armable"))
                 return CmdResult.DENIED
             if not self.body.on_ground:
                 return CmdResult.DENIED
         self.armed = True
         self._idle_s = 0.0
         self._want_flight = False
-        self.events.append(StatusText(6, "Arming motors"))
+        self.events.append(StatusText(Severity.INFO, "Arming motors"))
         return CmdResult.ACCEPTED
 
     def disarm(self, *, force: bool = False) -> CmdResult:
         if not self.armed:
             return CmdResult.ACCEPTED
         if not self.body.on_ground and not force:
-            self.events.append(StatusText(2, "Disarm: vehicle is flying"))
+            self.events.append(StatusText(Severity.CRITICAL, "Disarm: vehicle is flying"))
             return CmdResult.DENIED
         self.armed = False
         self._want_flight = False
         self.runner.pause()
-        self.events.append(StatusText(6, "Disarming motors"))
+        self.events.append(StatusText(Severity.INFO, "Disarming motors"))
         return CmdResult.ACCEPTED
 
     def set_mode(self, mode: Mode) -> CmdResult:
         flying = self.armed and not self.body.on_ground
         if mode == Mode.AUTO and self.runner.mission.empty:
-            self.events.append(StatusText(2, "AUTO: no mission"))
+            self.events.append(StatusText(Severity.CRITICAL, "AUTO: no mission"))
             return CmdResult.DENIED
         if mode == Mode.RTL and not flying:
             return CmdResult.DENIED
@@ -255,10 +273,10 @@ class Autopilot:
         return CmdResult.ACCEPTED
 
     def takeoff(self, alt_m: float) -> CmdResult:
-        if not (math.isfinite(alt_m) and 0.0 < alt_m <= 1000.0):
+        if not (math.isfinite(alt_m) and 0.0 < alt_m <= MAX_TAKEOFF_ALT_M):
             return CmdResult.DENIED
         if self.mode != Mode.GUIDED or not self.armed:
-            self.events.append(StatusText(2, "Takeoff needs GUIDED and armed"))
+            self.events.append(StatusText(Severity.CRITICAL, "Takeoff needs GUIDED and armed"))
             return CmdResult.DENIED
         if not self.body.on_ground and -self.body.pos_ned_m[2] >= alt_m:
             return CmdResult.DENIED
@@ -267,10 +285,10 @@ class Autopilot:
 
     def mission_start(self, first_seq: int | None = None) -> CmdResult:
         if self.runner.mission.empty:
-            self.events.append(StatusText(2, "Mission start: no mission"))
+            self.events.append(StatusText(Severity.CRITICAL, "Mission start: no mission"))
             return CmdResult.DENIED
         if not self.armed:
-            self.events.append(StatusText(2, "Mission start: arm first"))
+            self.events.append(StatusText(Severity.CRITICAL, "Mission start: arm first"))
             return CmdResult.DENIED
         if self.mode != Mode.AUTO and self.set_mode(Mode.AUTO) != CmdResult.ACCEPTED:
             return CmdResult.DENIED
@@ -291,7 +309,7 @@ class Autopilot:
         return CmdResult.ACCEPTED
 
     def set_speed(self, speed_m_s: float) -> CmdResult:
-        if not (math.isfinite(speed_m_s) and 0.0 < speed_m_s <= 50.0):
+        if not (math.isfinite(speed_m_s) and 0.0 < speed_m_s <= MAX_SPEED_M_S):
             return CmdResult.DENIED
         self.cruise_speed_m_s = min(speed_m_s, self.params.limits.max_speed_xy_m_s)
         return CmdResult.ACCEPTED
@@ -312,7 +330,7 @@ class Autopilot:
         self._last_gcs_wall_s = wall_s
         if self.failsafe_active:
             self.failsafe_active = False
-            self.events.append(StatusText(6, "GCS link regained"))
+            self.events.append(StatusText(Severity.INFO, "GCS link regained"))
 
     # -- the tick -------------------------------------------------------------------------------------------
     @property
@@ -348,7 +366,7 @@ class Autopilot:
             before = self.runner.state
             sp = self.runner.update(self, dt_s) if self.armed else None
             if before == MissionState.ACTIVE and self.runner.state == MissionState.COMPLETE:
-                self.events.append(StatusText(6, "Mission complete"))
+                self.events.append(StatusText(Severity.INFO, "Mission complete"))
                 if self.params.autopilot.mission_end_action == 1 and self.armed and not body.on_ground:
                     self.set_mode(Mode.LAND)
                     sp = None
@@ -387,7 +405,7 @@ class Autopilot:
         if self.failsafe_active and self.mode == Mode.LOITER:
             self._fs_hold_left_s -= dt_s
             if self._fs_hold_left_s <= 0.0:
-                self.events.append(StatusText(2, "GCS failsafe: returning to launch"))
+                self.events.append(StatusText(Severity.CRITICAL, "GCS failsafe: returning to launch"))
                 self.set_mode(Mode.RTL)
                 self.failsafe_active = True
             return
@@ -400,7 +418,7 @@ class Autopilot:
         ):
             return
         if wall_s - self._last_gcs_wall_s > ap.gcs_timeout_s:
-            self.events.append(StatusText(2, "GCS failsafe: link lost, holding"))
+            self.events.append(StatusText(Severity.CRITICAL, "GCS failsafe: link lost, holding"))
             self.set_mode(Mode.LOITER)
             self.failsafe_active = True
             self._fs_hold_left_s = ap.failsafe_hold_s
@@ -413,4 +431,4 @@ class Autopilot:
         self._idle_s += dt_s
         if self._idle_s >= delay:
             self.disarm()
-            self.events.append(StatusText(4, "Auto-disarmed: idle on the ground"))
+            self.events.append(StatusText(Severity.WARNING, "Auto-disarmed: idle on the ground"))

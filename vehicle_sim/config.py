@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from vehicle_sim.errors import ConfigError
-from vehicle_sim.geo import Home
+from vehicle_sim.geo import DEFAULT_HOME, Home
 from vehicle_sim.params import default_config_path
 from vehicle_sim.transport import parse_endpoint
 from vehicle_sim.vehicle import AUTOPILOT_DT_S
@@ -27,9 +27,11 @@ class SimConfig:
     system_id: int = field(default=1, metadata={"help": "MAVLink system id"})
     component_id: int = field(default=1, metadata={"help": "MAVLink component id"})
     speedup: float = field(default=1.0, metadata={"help": "simulated seconds per wall second, lockstep"})
-    home_lat_deg: float = field(default=-35.363261, metadata={"help": "home latitude, degrees"})
-    home_lon_deg: float = field(default=149.165230, metadata={"help": "home longitude, degrees"})
-    home_alt_m: float = field(default=584.0, metadata={"help": "home altitude above mean sea level, m"})
+    home_lat_deg: float = field(default=DEFAULT_HOME.lat_deg, metadata={"help": "home latitude, degrees"})
+    home_lon_deg: float = field(default=DEFAULT_HOME.lon_deg, metadata={"help": "home longitude, degrees"})
+    home_alt_m: float = field(
+        default=DEFAULT_HOME.alt_m, metadata={"help": "home altitude above mean sea level, m"}
+    )
     home_yaw_deg: float = field(default=0.0, metadata={"help": "initial heading, degrees from north"})
     vehicle_id: str = field(default="sim1", metadata={"help": "id in the Zenoh key skelnav/<id>/truth/state"})
     vehicle_config: Path = field(default=default_config_path(), metadata={"help": "vehicle TOML file"})

@@ -9,7 +9,7 @@ import pymap3d
 
 from vehicle_sim.errors import ConfigError
 
-__all__ = ["Home", "ned_to_geodetic", "geodetic_to_ned"]
+__all__ = ["Home", "DEFAULT_HOME", "ned_to_geodetic", "geodetic_to_ned"]
 
 
 @dataclass(frozen=True)
@@ -27,6 +27,10 @@ class Home:
             raise ConfigError(f"home longitude must be in [-180, 180] degrees, got {self.lon_deg!r}")
         if not (math.isfinite(self.alt_m) and -500.0 <= self.alt_m <= 9000.0):
             raise ConfigError(f"home altitude must be in [-500, 9000] m, got {self.alt_m!r}")
+
+
+DEFAULT_HOME = Home(-35.363261, 149.165230, 584.0)
+"""The default home: ArduPilot SITL's CMAC field near Canberra (the ``--home-*`` flags' defaults)."""
 
 
 def ned_to_geodetic(pos_ned_m: tuple[float, float, float], home: Home) -> tuple[float, float, float]:

@@ -24,6 +24,10 @@ __all__ = [
     "is_home_placeholder",
     "item_target_ned",
     "NAV_COMMANDS",
+    "MAX_ALT_M",
+    "MAX_HOLD_S",
+    "MAX_ACCEPT_RADIUS_M",
+    "MAX_SPEED_M_S",
 ]
 
 
@@ -71,7 +75,15 @@ _GLOBAL_FRAMES = frozenset(
     {Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_INT, Frame.GLOBAL_RELATIVE_ALT_INT}
 )
 _ABSOLUTE_FRAMES = frozenset({Frame.GLOBAL, Frame.GLOBAL_INT})
-_MAX_ALT_M = 10000.0
+
+MAX_ALT_M = 10000.0
+"""The largest |altitude| accepted in a mission item or a fly-to, m."""
+MAX_HOLD_S = 3600.0
+"""The longest waypoint hold (param1) accepted, s."""
+MAX_ACCEPT_RADIUS_M = 1000.0
+"""The largest waypoint acceptance radius (param2) accepted, m."""
+MAX_SPEED_M_S = 50.0
+"""The largest speed a DO_CHANGE_SPEED (item or command) may ask for, m/s."""
 
 
 @dataclass(frozen=True)
@@ -123,7 +135,7 @@ def validate_item(item: MissionItem) -> MissionResult:
         if item.frame not in _GLOBAL_FRAMES and item.frame != Frame.MISSION:
             return MissionResult.UNSUPPORTED_FRAME
         speed = item.param2
-        if not _finite(speed) or not (speed in (-1.0, -2.0) or 0.0 < speed <= 50.0):
+        if not _finite(speed) or not (speed in (-1.0, -2.0) or 0.0 < speed <= MAX_SPEED_M_S):
             return MissionResult.INVALID_PARAM2
         return MissionResult.ACCEPTED
     if cmd == Cmd.NAV_RETURN_TO_LAUNCH:
@@ -136,12 +148,12 @@ def validate_item(item: MissionItem) -> MissionResult:
         return MissionResult.INVALID_PARAM5_X
     if not _finite(item.lon_deg) or abs(item.lon_deg) > 180.0:
         return MissionResult.INVALID_PARAM6_Y
-    if not _finite(item.alt_m) or abs(item.alt_m) > _MAX_ALT_M:
+    if not _finite(item.alt_m) or abs(item.alt_m) > MAX_ALT_M:
         return MissionResult.INVALID_PARAM7
     if cmd == Cmd.NAV_WAYPOINT:
-        if not _finite(item.param1) or not 0.0 <= item.param1 <= 3600.0:
+        if not _finite(item.param1) or not 0.0 <= item.param1 <= MAX_HOLD_S:
             return MissionResult.INVALID_PARAM1
-        if not _finite(item.param2) or not 0.0 <= item.param2 <= 1000.0:
+        if not _finite(item.param2) or not 0.0 <= item.param2 <= MAX_ACCEPT_RADIUS_M:
             return MissionResult.INVALID_PARAM2
         if not (math.isnan(item.param4) or abs(item.param4) <= 360.0):
             return MissionResult.INVALID_PARAM4

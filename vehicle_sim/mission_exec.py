@@ -21,12 +21,14 @@ from vehicle_sim.mission import Cmd, Mission, MissionItem, item_target_ned
 from vehicle_sim.navigation import Hold, Nav
 from vehicle_sim.params import VehicleParams
 
-__all__ = ["MissionState", "MissionRunner", "NavContext"]
+__all__ = ["MissionState", "MissionRunner", "NavContext", "TAKEOFF_ACCEPT_M", "MIN_CLIMB_ALT_M"]
 
 Vec3 = tuple[float, float, float]
 
 TAKEOFF_ACCEPT_M = 0.5
 """A take-off is complete within this many metres of its altitude."""
+MIN_CLIMB_ALT_M = 1.0
+"""A waypoint started on the ground climbs first to its altitude, but at least this high (m above home)."""
 
 
 class MissionState(IntEnum):
@@ -192,7 +194,7 @@ class MissionRunner:
             yaw = None if math.isnan(item.param4) else math.radians(item.param4)
             phases: list[Phase] = []
             if body.on_ground:
-                phases.append(lambda: ctx.climb_to(max(-target[2], 1.0)))
+                phases.append(lambda: ctx.climb_to(max(-target[2], MIN_CLIMB_ALT_M)))
             phases.append(lambda: ctx.leg_to(target, yaw_rad=yaw))
 
             def arrived() -> bool:

@@ -2,10 +2,11 @@
 
 Upload: MISSION_COUNT → we request each item in order (MISSION_REQUEST_INT) → MISSION_ITEM(_INT) → ...
 → MISSION_ACK. An item that is not the expected one (duplicate or out of order) is answered by requesting the
-expected one again. With no answer within ``timeout_s`` (wall clock; MAVLink recommends 1.5 s) the request
-is repeated up to ``max_retries`` times, then the upload is abandoned. A bad item ends the upload with the
-MAV_MISSION_RESULT that names the fault. The stored mission changes only when an upload completes (or on
-a clear): after any failed, cancelled or abandoned upload the previous mission is intact.
+expected one again. With no answer within ``timeout_s`` (wall clock; ``[autopilot] mission_timeout_s``) the
+request is repeated up to ``max_retries`` (``mission_max_retries``) times, then the upload is abandoned.
+A bad item ends the upload with the MAV_MISSION_RESULT that names the fault. The stored mission changes only
+when an upload completes (or on a clear): after any failed, cancelled or abandoned upload the previous
+mission is intact.
 
 Download: MISSION_REQUEST_LIST → MISSION_COUNT; each MISSION_REQUEST_INT or legacy MISSION_REQUEST is
 answered with MISSION_ITEM_INT. No state is kept, so requests may come all at once (MAVProxy) and need no

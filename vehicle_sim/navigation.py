@@ -12,12 +12,14 @@ from dataclasses import dataclass
 from vehicle_sim.controller import Setpoint
 from vehicle_sim.dynamics import RigidBodyState
 
-__all__ = ["Hold", "Leg", "Descend", "Nav", "LANDED_CONFIRM_S"]
+__all__ = ["Hold", "Leg", "Descend", "Nav", "LANDED_CONFIRM_S", "DESCEND_MAX_LEAD_M"]
 
 Vec3 = tuple[float, float, float]
 
 LANDED_CONFIRM_S = 0.5
 """Seconds on the ground before a descent counts as landed."""
+DESCEND_MAX_LEAD_M = 1.0
+"""A descent's target leads the vehicle down by at most this much, so it cannot run far below the ground."""
 
 
 @dataclass
@@ -120,8 +122,7 @@ class Descend:
         self.ground_s = 0.0
 
     def update(self, dt_s: float, body: RigidBodyState) -> Setpoint:
-        # The target leads the vehicle by at most 1 m so it cannot run far below the ground.
-        self.z_m = min(self.z_m + self.speed_m_s * dt_s, body.pos_ned_m[2] + 1.0)
+        self.z_m = min(self.z_m + self.speed_m_s * dt_s, body.pos_ned_m[2] + DESCEND_MAX_LEAD_M)
         self.ground_s = self.ground_s + dt_s if body.on_ground else 0.0
         return Setpoint((self.north_m, self.east_m, self.z_m), (0.0, 0.0, self.speed_m_s), self.yaw_rad)
 

@@ -59,6 +59,9 @@ class PhysicalParams:
     physics_dt_s: float
     control_dt_s: float
     """Controller period; a whole multiple of the physics step."""
+    span_m: float
+    """Tip-to-tip span with propellers (m): 2 × arm + one propeller diameter; at least 2 × ``arm_length_m``.
+    Not used by the physics: other programs read it (the planner's robot radius is half of it)."""
 
     def __post_init__(self) -> None:
         n = type(self).__name__
@@ -81,6 +84,7 @@ class PhysicalParams:
         _check(n, "gravity_m_s2", self.gravity_m_s2, lo=0.0, hi=30.0, lo_open=True)
         _check(n, "physics_dt_s", self.physics_dt_s, lo=0.0, hi=0.01, lo_open=True)
         _check(n, "control_dt_s", self.control_dt_s, lo=self.physics_dt_s, hi=0.05)
+        _check(n, "span_m", self.span_m, lo=2.0 * self.arm_length_m, hi=20.0)
         ratio = self.control_dt_s / self.physics_dt_s
         if abs(ratio - round(ratio)) > 1e-9:
             raise ConfigError(
@@ -158,6 +162,11 @@ class AutopilotParams:
     disarm_delay_s: float
     """Simulated seconds armed on the ground without a take-off before auto-disarm; 0 disables it."""
     mission_capacity: int
+    mission_timeout_s: float
+    """Mission upload: wall-clock seconds without the requested item before it is requested again (MAVLink
+    recommends 1.5 s)."""
+    mission_max_retries: int
+    """Mission upload: re-requests of one item before the upload is abandoned."""
 
     def __post_init__(self) -> None:
         n = type(self).__name__
@@ -181,6 +190,15 @@ class AutopilotParams:
         ):
             raise ConfigError(
                 f"{n}.mission_capacity must be an integer in [1, 65535], got {self.mission_capacity!r}"
+            )
+        _check(n, "mission_timeout_s", self.mission_timeout_s, lo=0.0, hi=60.0, lo_open=True)
+        if (
+            isinstance(self.mission_max_retries, bool)
+            or not isinstance(self.mission_max_retries, int)
+            or not (0 <= self.mission_max_retries <= 100)
+        ):
+            raise ConfigError(
+                f"{n}.mission_max_retries must be an integer in [0, 100], got {self.mission_max_retries!r}"
             )
 
 

@@ -17,7 +17,7 @@ import queue
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from vehicle_sim.autopilot import CmdResult, ItemReached, Mode, StatusText
+from vehicle_sim.autopilot import CmdResult, ItemReached, Mode, Severity, StatusText
 from vehicle_sim.geo import geodetic_to_ned
 from vehicle_sim.mavlink_codec import (
     STREAM_IDS,
@@ -52,7 +52,7 @@ from vehicle_sim.mavlink_codec import (
     mavlink,
     new_codec,
 )
-from vehicle_sim.mission import MissionResult
+from vehicle_sim.mission import MAX_ALT_M, MissionResult
 from vehicle_sim.mission_protocol import MissionServer, Out, Peer, SendAck
 from vehicle_sim.param_protocol import ParamProtocol
 from vehicle_sim.streams import StreamSchedule
@@ -60,12 +60,15 @@ from vehicle_sim.telemetry import take_snapshot
 from vehicle_sim.transport import Channel
 from vehicle_sim.vehicle import Vehicle
 
-__all__ = ["MavlinkServer", "LinkStats"]
+__all__ = ["MavlinkServer", "LinkStats", "HEARTBEAT_MAX_WALL_GAP_S"]
 
 log = logging.getLogger(__name__)
 M = mavlink
 
-_FORCE_MAGIC = 21196.0
+_FORCE_MAGIC = 21196.0  # COMPONENT_ARM_DISARM's param2 that forces (ArduPilot's number)
+HEARTBEAT_MAX_WALL_GAP_S = 1.0
+"""Wall-clock seconds after which a link gets a HEARTBEAT whatever its simulated rate (clients drop a link
+after ~3 s without one)."""
 _MISSION_REQUESTS = (
     MissionCountIn,
     MissionItemIn,
@@ -109,8 +112,6 @@ class MavlinkServer:
         system_id: int,
         component_id: int,
         signing_key: bytes | None,
-        mission_timeout_s: float = 1.5,
-        mission_retries: int = 5,
         on_inbox: Callable[[], None] | None = None,
     ) -> None:
         self.vehicle = vehicle
@@ -124,8 +125,8 @@ class MavlinkServer:
         self.missions = MissionServer(
             capacity=vehicle.params.autopilot.mission_capacity,
             store=vehicle.autopilot,
-            timeout_s=mission_timeout_s,
-            max_retries=mission_retries,
+            timeout_s=vehicle.params.autopilot.mission_timeout_s,
+            max_retries=vehicle.params.autopilot.mission_max_retries,
         )
         self._last_mission_report: tuple[int, int] | None = None
         self.params = ParamProtocol(vehicle)
@@ -200,7 +201,7 @@ class MavlinkServer:
         for link in list(self._links.values()):
             due = link.streams.due(now)
             # Clients drop a link without a heartbeat for ~3 s of *wall* clock: keep ≥ 1 Hz at any speedup.
-            if hb not in due and wall_s - link.last_heartbeat_wall_s >= 1.0:
+            if hb not in due and wall_s - link.last_heartbeat_wall_s >= HEARTBEAT_MAX_WALL_GAP_S:
                 due.append(hb)
             if hb in due:
                 link.last_heartbeat_wall_s = wall_s
@@ -291,7 +292,7 @@ class MavlinkServer:
             and math.isfinite(alt_m)
             and abs(lat_deg) <= 90.0
             and abs(lon_deg) <= 180.0
-            and abs(alt_m) <= 10000.0
+            and abs(alt_m) <= MAX_ALT_M
         ):
             return CmdResult.DENIED
         n, e, _ = geodetic_to_ned(lat_deg, lon_deg, v.home.alt_m, v.home)
@@ -393,7 +394,7 @@ class MavlinkServer:
         elif isinstance(req, MissionSetCurrentIn):
             ok = self.vehicle.autopilot.set_current(req.seq)
             if not ok:
-                self._broadcast(encode_statustext(4, f"Mission: no item {req.seq}"))
+                self._broadcast(encode_statustext(Severity.WARNING, f"Mission: no item {req.seq}"))
             self._broadcast(encode_stream(M.MAVLINK_MSG_ID_MISSION_CURRENT, self.snapshot()))
             out = []
         else:
@@ -418,6 +419,6 @@ class MavlinkServer:
         elif isinstance(req, ParamSetIn):
             reply, notice = self.params.set(req.name, req.value)
             if notice is not None:
-                self._broadcast(encode_statustext(4, notice))
+                self._broadcast(encode_statustext(Severity.WARNING, notice))
             if reply is not None:  # success or not, the current value goes back
                 self._broadcast(encode_param_value(reply.name, reply.value, reply.index, reply.count))

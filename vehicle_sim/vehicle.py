@@ -16,10 +16,13 @@ from vehicle_sim.dynamics import RigidBodyState, initial_state, step
 from vehicle_sim.geo import Home
 from vehicle_sim.params import VehicleParams
 
-__all__ = ["AUTOPILOT_DT_S", "Vehicle", "BatteryState"]
+__all__ = ["AUTOPILOT_DT_S", "DISARMED_CURRENT_A", "Vehicle", "BatteryState"]
 
 AUTOPILOT_DT_S = 0.02
-"""Autopilot period (50 Hz), a whole multiple of the controller period."""
+"""Autopilot period (50 Hz), a whole multiple of the controller period: the simulation's frame."""
+DISARMED_CURRENT_A = 0.1
+"""Battery current while disarmed (the electronics alone), A."""
+_AMPERE_SECONDS_PER_MAH = 3.6
 
 
 @dataclass(frozen=True)
@@ -84,9 +87,11 @@ class Vehicle:
         bat = params.battery
         thrust = sum(body.motor_thrust_n)
         self.current_a = (
-            (bat.idle_current_a + bat.current_per_thrust_a_n * thrust) if self.autopilot.armed else 0.1
+            (bat.idle_current_a + bat.current_per_thrust_a_n * thrust)
+            if self.autopilot.armed
+            else DISARMED_CURRENT_A
         )
-        self.consumed_mah += self.current_a * AUTOPILOT_DT_S / 3.6
+        self.consumed_mah += self.current_a * AUTOPILOT_DT_S / _AMPERE_SECONDS_PER_MAH
 
     def battery(self) -> BatteryState:
         bat = self.params.battery

@@ -26,8 +26,11 @@ from companion.mavlink.mission_items import (  # noqa: E402
 
 _ENCODER = mavutil.mavlink.MAVLink(None)  # builds unpacked messages; each send packs them on its own link
 
+from vehicle_sim.geo import DEFAULT_HOME  # noqa: E402
+
 REPO = Path(__file__).resolve().parents[2]
-HOME = (-35.363261, 149.165230, 584.0)
+HOME = (DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_m)
+"""The simulator's default home (lat_deg, lon_deg, alt_m AMSL), as pymap3d's geodetic origin arguments."""
 GCS_SYSID = 255
 GCS_COMPID = 190
 

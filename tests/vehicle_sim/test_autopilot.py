@@ -9,13 +9,13 @@ import pymap3d
 import pytest
 
 from vehicle_sim.autopilot import CmdResult, ItemReached, LandedState, Mode
-from vehicle_sim.geo import Home
+from vehicle_sim.geo import DEFAULT_HOME
 from vehicle_sim.mission import Mission, MissionItem
 from vehicle_sim.mission_exec import MissionState
 from vehicle_sim.params import load_vehicle_params, with_param
 from vehicle_sim.vehicle import AUTOPILOT_DT_S, Vehicle
 
-HOME = Home(-35.363261, 149.165230, 584.0)
+HOME = DEFAULT_HOME
 P = load_vehicle_params()
 
 

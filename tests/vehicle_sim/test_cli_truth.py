@@ -11,6 +11,7 @@ import pytest
 from tests.vehicle_sim.support import Gcs, free_port
 from vehicle_sim.cli import SimConfig, parse_args
 from vehicle_sim.errors import ConfigError
+from vehicle_sim.geo import DEFAULT_HOME
 
 
 @pytest.mark.parametrize(
@@ -108,4 +109,5 @@ def test_zenoh_ground_truth(start_sim, gcs_factory) -> None:
     assert first["pos_ned_m"] == [0.0, 0.0, 0.0] and first["on_ground"] is True
     assert len(first["quat_wxyz"]) == 4 and first["quat_wxyz"][0] == pytest.approx(1.0)
     assert second["t_s"] - first["t_s"] == pytest.approx(0.1, abs=1e-6)  # 10 Hz of simulated time
-    assert first["home"] == {"lat_deg": -35.363261, "lon_deg": 149.16523, "alt_m": 584.0}
+    home = DEFAULT_HOME
+    assert first["home"] == {"lat_deg": home.lat_deg, "lon_deg": home.lon_deg, "alt_m": home.alt_m}

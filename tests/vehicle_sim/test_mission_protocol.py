@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from vehicle_sim.geo import Home
+from vehicle_sim.geo import DEFAULT_HOME
 from vehicle_sim.mission import (
     Mission,
     MissionItem,
@@ -18,7 +18,7 @@ from vehicle_sim.mission import (
 )
 from vehicle_sim.mission_protocol import MissionServer, SendAck, SendCount, SendItem, SendRequest
 
-HOME = Home(-35.363261, 149.165230, 584.0)
+HOME = DEFAULT_HOME
 A = (0, 255, 190)
 B = (1, 250, 1)
 

@@ -21,6 +21,7 @@ from vehicle_sim.params import (
 def test_shipped_config_has_the_papers_numbers() -> None:
     p = load_vehicle_params()
     assert (p.physical.mass_kg, p.physical.arm_length_m) == (0.5, 0.17)
+    assert p.physical.span_m == 0.47  # 2 × 0.17 m arms + a 5-inch (0.127 m) propeller, rounded
     assert (p.physical.ixx_kg_m2, p.physical.iyy_kg_m2, p.physical.izz_kg_m2) == (0.0023, 0.0023, 0.0046)
     g = p.gains
     assert (g.kp_pos_xy, g.kp_pos_z, g.ki_pos_z, g.kp_vel_xy, g.kp_vel_z) == (1.0, 2.5, 2.0, 1.5, 7.0)
@@ -59,6 +60,10 @@ def _write_variant(tmp_path: Path, old: str, new: str) -> Path:
         ("max_motor_thrust_n = 4.5", "max_motor_thrust_n = 1.0", "cannot lift"),
         ("mission_end_action = 0", "mission_end_action = 2", "mission_end_action"),
         ("mission_capacity = 700", "mission_capacity = 7.5", "mission_capacity"),
+        ("span_m = 0.47", "span_m = 0.3", "span_m"),  # shorter than its two arms
+        ("span_m = 0.47 ", "", "missing span_m"),
+        ("mission_timeout_s = 1.5", "mission_timeout_s = 0", "mission_timeout_s"),
+        ("mission_max_retries = 5", "mission_max_retries = 2.5", "mission_max_retries"),
     ],
 )
 def test_bad_values_are_refused_with_their_name(tmp_path: Path, old: str, new: str, needle: str) -> None:
