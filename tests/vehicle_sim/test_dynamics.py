@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -160,3 +161,84 @@ def test_telemetry_angles_by_scipy_equal_the_former_hand_formulas() -> None:
         ref = _hand_quat_wxyz(r)
         ref = ref if ref[0] >= 0.0 else -ref  # the same rotation; scipy's canonical form has w ≥ 0
         assert q[0] >= 0.0 and np.allclose(q, ref, rtol=0.0, atol=1e-12)
+
+
+def _free_flight(rng: np.random.Generator) -> RigidBodyState:
+    """Airborne, tilted, rotating, with four unequal (constant) motor thrusts: every term of derivative()."""
+    return airborne(
+        vel_ned_m_s=tuple(rng.uniform(-3.0, 3.0, 3)),
+        rot_body_to_ned=rot_from_euler(*rng.uniform(-0.6, 0.6, 3)),
+        omega_body_rad_s=tuple(rng.uniform(-2.0, 2.0, 3)),
+        motor_thrust_n=tuple(rng.uniform(0.8, 1.6, 4)),
+    )
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def test_one_step_is_the_state_plus_dt_times_its_derivative() -> None:
+    # step() inlines derivative(); with the motor commands equal to the thrusts (no lag) one step is
+    # semi-implicit Euler: v and ω advance by exactly dt·derivative, p by dt·v_new (dt² away from
+    # dt·dp/dt), and R by the exact rotation over ω_new (O(dt²) from R + dt·R[ω]×).
+    rng = np.random.default_rng(11)
+    dt = PH.physics_dt_s
+    for _ in range(50):
+        s0 = _free_flight(rng)
+        dp, dv, dw = (np.array(d) for d in derivative(s0, PH))
+        s1 = step(s0, s0.motor_thrust_n, PH, 1)
+        assert s1.motor_thrust_n == s0.motor_thrust_n
+        assert np.allclose(s1.vel_ned_m_s, np.array(s0.vel_ned_m_s) + dt * dv, rtol=0.0, atol=1e-13)
+        assert np.allclose(s1.omega_body_rad_s, np.array(s0.omega_body_rad_s) + dt * dw, rtol=0.0, atol=1e-13)
+        p_res = np.array(s1.pos_ned_m) - (np.array(s0.pos_ned_m) + dt * dp)
+        assert np.allclose(p_res, dt * dt * dv, rtol=0.0, atol=1e-13)  # the semi-implicit O(dt²) term
+        r0 = np.array(s0.rot_body_to_ned).reshape(3, 3)
+        r_res = np.array(s1.rot_body_to_ned).reshape(3, 3) - (
+            r0 + dt * r0 @ _skew(np.array(s0.omega_body_rad_s))
+        )
+        w = np.linalg.norm(s0.omega_body_rad_s)
+        assert np.abs(r_res).max() <= dt * dt * (w * w + np.linalg.norm(dw))  # O(dt²), with its constant
+
+
+def _rk4_reference(s0: RigidBodyState, t_s: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(p, v, ω) after ``t_s`` by classical RK4 on derivative() plus dR/dt = R·[ω]×, ``n`` steps."""
+    thrusts = s0.motor_thrust_n
+
+    def f(y: np.ndarray) -> np.ndarray:
+        r = y[6:15]
+        s = RigidBodyState(tuple(y[0:3]), tuple(y[3:6]), tuple(r), tuple(y[15:18]), thrusts, False)  # type: ignore[arg-type]
+        dp, dv, dw = derivative(s, PH)
+        dr = r.reshape(3, 3) @ _skew(y[15:18])
+        return np.concatenate([dp, dv, dr.ravel(), dw])
+
+    y = np.concatenate([s0.pos_ned_m, s0.vel_ned_m_s, s0.rot_body_to_ned, s0.omega_body_rad_s])
+    h = t_s / n
+    for _ in range(n):
+        k1 = f(y)
+        k2 = f(y + 0.5 * h * k1)
+        k3 = f(y + 0.5 * h * k2)
+        k4 = f(y + h * k3)
+        y = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return y[0:3], y[3:6], y[15:18]
+
+
+def test_the_integrator_converges_to_the_derivative_at_first_order() -> None:
+    # Over 0.2 s of tumbling flight, step()'s error against a fine RK4 solution of derivative() halves
+    # when its step halves: the fixed-step integrator solves exactly the equations derivative() states.
+    s0 = _free_flight(np.random.default_rng(3))
+    t_s = 0.2
+    p_ref, v_ref, w_ref = _rk4_reference(s0, t_s, 4000)
+    errors = []
+    for dt in (1e-3, 5e-4, 2.5e-4):
+        ph = dataclasses.replace(PH, physics_dt_s=dt, control_dt_s=dt)
+        s = step(s0, s0.motor_thrust_n, ph, round(t_s / dt))
+        errors.append(
+            max(
+                np.abs(np.array(s.pos_ned_m) - p_ref).max(),
+                np.abs(np.array(s.vel_ned_m_s) - v_ref).max(),
+                np.abs(np.array(s.omega_body_rad_s) - w_ref).max(),
+            )
+        )
+    assert errors[0] < 1e-2
+    for coarse, fine in zip(errors, errors[1:], strict=False):
+        assert 0.4 < fine / coarse < 0.6, errors  # first order: half the step, half the error
