@@ -66,6 +66,8 @@ class PlannerConfig:
     robot_radius_m: float | None = None
     tracking_margin_m: float = 0.05  # how far the flown track may stray from the plan
     vehicle_file: Path = DEFAULT_VEHICLE_CONFIG
+    # Roadmap methods: minimise length x (1 + W / least clearance in cells); 0: the shortest path.
+    clearance_weight: float = 0.0
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -74,6 +76,8 @@ class PlannerConfig:
             raise ValueError(f"model is for method skelunet, not {self.method!r}")
         if self.k < 1:
             raise ValueError(f"k must be at least 1, got {self.k}")
+        if not (math.isfinite(self.clearance_weight) and self.clearance_weight >= 0.0):
+            raise ValueError(f"clearance_weight must be finite and >= 0, got {self.clearance_weight!r}")
         for name in ("robot_radius_m", "tracking_margin_m"):
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and 0.0 <= v <= 100.0):

@@ -66,7 +66,12 @@ def prepare_planner(cfg: CompanionConfig) -> tuple[OccupancyGrid, Planner, dict[
     t_load = (time.perf_counter() - t0) * 1e3
     p = cfg.planner
     options = PlannerOptions(
-        k=p.k, repair=p.repair, seed=p.seed, skelunet_model=p.model, robot_radius_m=p.radius_m()
+        k=p.k,
+        repair=p.repair,
+        seed=p.seed,
+        skelunet_model=p.model,
+        robot_radius_m=p.radius_m(),
+        clearance_weight=p.clearance_weight,
     )
     planner = make_planner(p.method, options)
     if cfg.map.roadmap_file is not None:
