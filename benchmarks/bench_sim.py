@@ -9,28 +9,41 @@ then RTL and landing):
 * ``sim, 3 links @ 50 Hz``: three UDP links, every stream at 50 Hz of simulated time;
 * ``--speedup 20``: the simulator's own lockstep pacing asked for 20×; it must deliver 20.0×.
 
-Usage: ``python benchmarks/bench_sim.py [--sim-seconds 120]``.
+With ``--uploads N [N ...]`` it instead times mission uploads of N waypoints to ``python -m vehicle_sim`` (a
+subprocess, speedup 1, UDP on loopback), by a pymavlink ground station (COUNT, then each ITEM as its
+REQUEST arrives, waiting on the socket) and by MAVSDK's ``MissionRawAsync.upload_mission`` when ``mavsdk`` is
+installed, against one autopilot frame (20 ms) per item (what a simulator that reads its inbox once per frame
+costs).
+
+Usage: ``python benchmarks/bench_sim.py [--sim-seconds 120] [--uploads 100 500]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import asyncio
 import math
+import os
+import select
 import socket
+import subprocess
+import sys
 import threading
 import time
+from pathlib import Path
 
 import pymap3d
 
 from vehicle_sim.autopilot import Mode
 from vehicle_sim.config import SimConfig
+from vehicle_sim.geo import DEFAULT_HOME, Home
 from vehicle_sim.mission import Mission, MissionItem
 from vehicle_sim.params import load_vehicle_params
 from vehicle_sim.runtime import Simulation
-from vehicle_sim.vehicle import Vehicle
+from vehicle_sim.vehicle import AUTOPILOT_DT_S, Vehicle
 
 TARGET = 20.0
-HOME = (-35.363261, 149.165230, 584.0)
+HOME = (DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_m)
 
 
 def _mission() -> Mission:
@@ -88,10 +101,8 @@ def bench_core(sim_s: float) -> tuple[float, float, int]:
     return v.t_s, time.perf_counter() - t0, 0
 
 
-def _home():
-    from vehicle_sim.geo import Home
-
-    return Home(*HOME)
+def _home() -> Home:
+    return DEFAULT_HOME
 
 
 def bench_sim(
@@ -125,10 +136,141 @@ def bench_sim(
     return sim.vehicle.t_s, wall, sum(r.packets for r in rx)
 
 
+def _upload_items(n: int) -> list[tuple[float, float, float]]:
+    """(lat_deg, lon_deg, alt_m above home) of ``n`` waypoints 2 m apart, north of home."""
+    return [(*pymap3d.ned2geodetic(2.0 * i, 0.0, 0.0, *HOME)[:2], 10.0) for i in range(n)]
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _sim_process(link: str) -> subprocess.Popen[bytes]:
+    root = Path(__file__).resolve().parents[1]
+    return subprocess.Popen(
+        [sys.executable, "-m", "vehicle_sim", "--mavlink", link, "--speedup", "1"],
+        cwd=root,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+
+
+def _stop(proc: subprocess.Popen[bytes]) -> None:
+    proc.terminate()
+    proc.wait(timeout=10.0)
+
+
+def upload_pymavlink(n: int, reps: int) -> list[float]:
+    """Wall seconds of ``reps`` uploads of ``n`` items by a pymavlink ground station."""
+    os.environ["MAVLINK20"] = "1"
+    from pymavlink import mavutil
+
+    port = _free_udp_port()
+    proc = _sim_process(f"udpin:127.0.0.1:{port}")
+    try:
+        conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255, source_component=190)
+        deadline = time.monotonic() + 15.0
+        while True:  # udpin answers only senders it has heard: knock until the simulator is up
+            conn.mav.heartbeat_send(6, 8, 0, 0, 0)
+            if conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.2) is not None:
+                break
+            assert time.monotonic() < deadline, "no HEARTBEAT from the simulator"
+        m = mavutil.mavlink
+        items = [
+            m.MAVLink_mission_item_int_message(
+                1, 1, i, 6, 16, 0, 1, 0.0, 1.0, 0.0, math.nan, round(lat * 1e7), round(lon * 1e7), alt, 0
+            )
+            for i, (lat, lon, alt) in enumerate(_upload_items(n))
+        ]
+        times = []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            conn.mav.mission_count_send(1, 1, n, 0)
+            while True:
+                msg = conn.recv_match(type=["MISSION_REQUEST_INT", "MISSION_ACK"], blocking=False)
+                if msg is None:
+                    select.select([conn.fd], [], [], 1.0)
+                    assert time.perf_counter() - t0 < 60.0, "upload did not finish"
+                    continue
+                if msg.get_type() == "MISSION_ACK":
+                    assert msg.type == 0, f"upload refused: {msg}"
+                    break
+                conn.mav.send(items[msg.seq])
+            times.append(time.perf_counter() - t0)
+        conn.close()
+        return times
+    finally:
+        _stop(proc)
+
+
+async def _mavsdk_uploads(port: int, n: int, reps: int) -> list[float]:
+    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
+    from mavsdk.plugins.mission_raw import MissionItem as RawItem
+
+    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(cfg) as sdk:
+        await sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+        system = await sdk.first_autopilot(timeout_s=15.0)
+        assert system is not None, "MAVSDK found no autopilot"
+        mission = MissionRawAsync(system)
+        items = [
+            RawItem(
+                seq=i, frame=6, command=16, current=int(i == 0), autocontinue=1, param1=0.0, param2=1.0,
+                param3=0.0, param4=math.nan, x=round(lat * 1e7), y=round(lon * 1e7), z=alt, mission_type=0,
+            )
+            for i, (lat, lon, alt) in enumerate(_upload_items(n))
+        ]  # fmt: skip
+        await asyncio.sleep(1.0)  # let MAVSDK finish its own start-up requests
+        times = []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            await mission.upload_mission(items)
+            times.append(time.perf_counter() - t0)
+        return times
+
+
+def upload_mavsdk(n: int, reps: int) -> list[float]:
+    """Wall seconds of ``reps`` uploads of ``n`` items by MAVSDK's mission_raw plugin."""
+    port = _free_udp_port()
+    proc = _sim_process(f"udpout:127.0.0.1:{port}")
+    try:
+        return asyncio.run(_mavsdk_uploads(port, n, reps))
+    finally:
+        _stop(proc)
+
+
+def bench_uploads(counts: list[int], reps: int = 3) -> None:
+    clients: list[tuple[str, object]] = [("pymavlink", upload_pymavlink)]
+    try:
+        import mavsdk  # noqa: F401
+
+        clients.append(("MAVSDK mission_raw", upload_mavsdk))
+    except ImportError:
+        print("(mavsdk not installed: its rows are skipped)")
+    frame_s = AUTOPILOT_DT_S
+    print(f"mission upload to vehicle_sim at speedup 1, best and worst of {reps}")
+    print(f"{'client':20} {'items':>6} {'best s':>8} {'worst s':>8} {'ms/item':>8} {'vs 20 ms/item':>14}")
+    for name, fn in clients:
+        for n in counts:
+            times = fn(n, reps)  # type: ignore[operator]
+            best = min(times)
+            print(
+                f"{name:20} {n:6d} {best:8.3f} {max(times):8.3f} {1000 * best / n:8.2f}"
+                f" {n * frame_s / best:13.0f}×"
+            )
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sim-seconds", type=float, default=120.0, help="simulated seconds per row")
+    ap.add_argument("--uploads", type=int, nargs="+", help="time mission uploads of these many items instead")
     args = ap.parse_args(argv)
+    if args.uploads:
+        bench_uploads(args.uploads)
+        return 0
     rows = [
         ("core (no MAVLink)", lambda: bench_core(args.sim_seconds)),
         ("sim, 1 link, default rates", lambda: bench_sim(args.sim_seconds, 1, None, None)),
