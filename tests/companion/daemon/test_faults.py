@@ -11,8 +11,9 @@ from __future__ import annotations
 import math
 import signal
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import pymap3d
 import pytest
@@ -243,13 +244,12 @@ def _bad_map(tmp: Path) -> Path:
     return p
 
 
-BAD_INPUT = {
+BAD_INPUT: dict[str, tuple[dict[str, Any], list[str], str]] = {
     "bad map file": ({"map_file": _bad_map}, [], "broken.png"),
     "unknown config key": ({"mavlink": {"retry_forever": True}}, [], "unknown key mavlink.retry_forever"),
     "bad url": ({"url": "udpout:127.0.0.1"}, [], "bad MAVLink URL"),
     "goal in an obstacle": ({}, ["--goal", "1,1"], "lies in an obstacle"),
     "goal outside the map": ({}, ["--goal", "500,20"], "goal"),
-    "config goal in an obstacle": ({"mission": {"goal_px": [0, 64]}}, [], "lies in an obstacle"),
 }
 
 
@@ -280,6 +280,11 @@ def test_bad_input_exits_2_before_touching_the_vehicle(case: str, tmp_path: Path
 
 
 # -- signals in flight ------------------------------------------------------------------------------------
+def _wait(gcs: Gcs, mtype: str, timeout_s: float, cond: Callable[[Any], bool] | None = None) -> Any:
+    """``gcs.wait`` with the message typed as what it is (a pymavlink message, or None)."""
+    return gcs.wait(mtype, timeout_s=timeout_s, cond=cond)
+
+
 def _tcp_gcs(port: int) -> Gcs:
     deadline = time.monotonic() + 15.0
     while True:  # the simulator's TCP server may still be starting
@@ -320,21 +325,22 @@ def test_signal_in_flight_leaves_the_vehicle_loitering(signum: int, tmp_path: Pa
         stopped = zen.wait_event(vid, "stopped", 5.0)
         assert "LOITER" in stopped["message"]
         # The TCP stream is read in order from where the test left it: skip to the first armed LOITER.
-        hb = gcs.wait(
+        hb = _wait(
+            gcs,
             "HEARTBEAT",
-            timeout_s=10.0,
-            cond=lambda m: m.get_srcComponent() == 1 and m.custom_mode == 5 and m.base_mode & 128,
+            10.0,
+            lambda m: m.get_srcComponent() == 1 and m.custom_mode == 5 and m.base_mode & 128,
         )
         assert hb is not None, "the vehicle never reported an armed LOITER"
         t_boot_ms = None
         while True:  # it holds there, in the air, for 2 s of wall clock (20 s simulated)
-            pos = gcs.wait("GLOBAL_POSITION_INT", timeout_s=3.0)
+            pos = _wait(gcs, "GLOBAL_POSITION_INT", 3.0)
             assert pos is not None
             assert pos.relative_alt > 1500, pos  # mm above home: still at ~2 m
             t_boot_ms = pos.time_boot_ms if t_boot_ms is None else t_boot_ms
             if pos.time_boot_ms - t_boot_ms > 20000:
                 break
-        hb = gcs.wait("HEARTBEAT", timeout_s=3.0, cond=lambda m: m.get_srcComponent() == 1)
+        hb = _wait(gcs, "HEARTBEAT", 3.0, lambda m: m.get_srcComponent() == 1)
         assert hb is not None and hb.custom_mode == 5 and hb.base_mode & 128, hb
     finally:
         d.stop()

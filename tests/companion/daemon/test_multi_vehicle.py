@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 from tests.companion.daemon.support import (
     DaemonProcess,
@@ -32,7 +33,7 @@ def test_two_vehicles_through_one_router_keep_to_their_own_keys(tmp_path: Path) 
     router = zenoh.open(zenoh_conf(mode="router", listen=(router_ep,)))
     ground = None
     sims, daemons = [], []
-    fleet = {
+    fleet: dict[str, dict[str, Any]] = {
         unique_id("a"): {"sysid": 1, "lat": -35.363261, "home_px": (13, 53), "goal_px": (77, 120)},
         unique_id("b"): {"sysid": 2, "lat": -35.361461, "home_px": (90, 50), "goal_px": (20, 40)},
     }
