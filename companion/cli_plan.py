@@ -182,7 +182,22 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return code
 
 
+def _cmd_roadmap(args: argparse.Namespace) -> int:
+    from companion.roadmap.export import ExportConfig, run_export
+
+    cfg = from_args(ExportConfig, args)
+    graph = run_export(cfg)
+    print(f"{cfg.method}: roadmap of {graph.number_of_nodes()} vertices, {graph.number_of_edges()} edges "
+          f"(robot radius {cfg.options.robot_radius_m:g} m) -> {cfg.export}")  # fmt: skip
+    return 0
+
+
 def add_commands(sub: argparse._SubParsersAction) -> None:
+    from companion.roadmap.export import ExportConfig
+
     p = sub.add_parser("plan", help="plan one path on a map")
     add_arguments(p, PlanConfig)
     p.set_defaults(func=_cmd_plan)
+    p = sub.add_parser("roadmap", help="build a map's roadmap and export it as GraphML or node-link JSON")
+    add_arguments(p, ExportConfig)
+    p.set_defaults(func=_cmd_roadmap)

@@ -17,6 +17,7 @@ import time
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -30,6 +31,9 @@ from companion.roadmap.components import component_ids
 from companion.roadmap.costs import edge_clearance_px
 from companion.roadmap.gridpaths import nearest_path
 from companion.roadmap.polygons import obstacle_polygons
+
+if TYPE_CHECKING:
+    import networkx as nx
 from companion.roadmap.search import RoadmapSearch
 
 __all__ = ["Roadmap", "RoadmapPath", "knn_edges", "check_query", "DEFAULT_K"]
@@ -188,6 +192,14 @@ class Roadmap:
     def component_labels(self) -> np.ndarray:
         """A component id per vertex, int (V,): equal ids = connected."""
         return component_ids(self.vertex_count, self.edges)
+
+    def to_networkx(self, grid: OccupancyGrid | None = None) -> nx.Graph:
+        """This roadmap as a ``networkx.Graph``: nodes with (row, col) and metres, edges with length and
+        clearance in cells and metres (:func:`companion.roadmap.export.roadmap_to_networkx`; ``grid``: the
+        map as drawn, for the clearances, default this roadmap's own grid)."""
+        from companion.roadmap.export import roadmap_to_networkx  # export builds on the planners
+
+        return roadmap_to_networkx(self, grid)
 
     # ----------------------------------------------------------------------------------------------
     def query(
