@@ -61,8 +61,9 @@ def repair_roadmap(
     present = np.zeros(n_regions + 1, dtype=bool)
     present[region_of] = True
     missing = np.flatnonzero(~present[1:]) + 1
+    boxes = ndimage.find_objects(labels)  # the bounding box of each region
     if missing.size:
-        best = _most_open_cells(free, labels, missing)
+        best = _most_open_cells(free, labels, missing, boxes)
         v_arr = np.concatenate([v_arr, best])
         region_of = labels[v_arr[:, 0], v_arr[:, 1]]
         report["seeded_regions"] = int(missing.size)
@@ -80,7 +81,6 @@ def repair_roadmap(
     added: list[np.ndarray] = []  # grid-bridge cells that became vertices, in id order
     n_vertices = len(v_arr)
     xy = v_arr[:, ::-1].astype(np.float64)
-    boxes = ndimage.find_objects(labels)
     by_region = np.argsort(region_of, kind="stable")
     first = np.searchsorted(region_of[by_region], broken)
     last = np.searchsorted(region_of[by_region], broken, side="right")
@@ -149,7 +149,8 @@ def repair_roadmap(
                 radius *= 2
     all_edges = np.concatenate([e_arr, np.asarray(new_edges, dtype=np.int64).reshape(-1, 2)])
     v_all = np.concatenate([v_arr, *added]) if added else v_arr
-    return v_all, np.unique(all_edges, axis=0), report
+    key = np.unique(all_edges[:, 0] * len(v_all) + all_edges[:, 1])
+    return v_all, np.stack([key // len(v_all), key % len(v_all)], axis=1), report
 
 
 def _roots(joined: DisjointSet, names: np.ndarray, labels: np.ndarray) -> np.ndarray:
@@ -173,7 +174,7 @@ def _bridge_domain(
     r_lo = np.minimum.reduceat(local[order, 0], starts) - radius
     r_hi = np.maximum.reduceat(local[order, 0], starts) + radius + 1
     c_lo = np.minimum.reduceat(local[order, 1], starts) - radius
-    c_hi = np.maximum.reduceat(local[order, 1], starts) + radius + 1
+    c_hi = np.maximum.reduceat(local[order, 1], starts) + radius + 1  # boxes grown by radius
     mask = np.zeros_like(in_region)
     largest = int(np.argmax(counts))
     for g in range(groups.size):
@@ -182,7 +183,9 @@ def _bridge_domain(
     return in_region & mask, False
 
 
-def _most_open_cells(free: np.ndarray, labels: np.ndarray, regions: np.ndarray) -> np.ndarray:
+def _most_open_cells(
+    free: np.ndarray, labels: np.ndarray, regions: np.ndarray, boxes: list[tuple[slice, slice] | None]
+) -> np.ndarray:
     """The cell of each region farthest from every non-free cell (Euclidean), the first in raster order
     among equals: int (len(regions), 2).
 
@@ -193,7 +196,6 @@ def _most_open_cells(free: np.ndarray, labels: np.ndarray, regions: np.ndarray) 
     import cv2
 
     h, w = free.shape
-    boxes = ndimage.find_objects(labels)
     out = np.zeros((len(regions), 2), dtype=np.int64)
     for i, region in enumerate(regions.tolist()):
         rows, cols = boxes[region - 1]
