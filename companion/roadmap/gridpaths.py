@@ -12,10 +12,12 @@ on a graph of the passable cells of a bounding box, built with numpy in O(cells)
 
 Functions:
 
-* :func:`spanning_paths`: many source groups at once: one multi-source pass gives every cell its nearest
-  source; each pair of groups whose fronts touch has a cheapest contact; a minimum spanning tree
-  (``scipy.sparse.csgraph.minimum_spanning_tree``) over the contacts picks the links, traced back through
-  the predecessors. One pass per call, however many groups.
+* :func:`spanning_paths` (a mask) and :func:`spanning_paths_cells` (a sorted list of cells, for domains
+  much smaller than their box): many source groups at once. Each group's sources are contracted into one
+  node, one multi-source pass gives every cell its nearest group, each pair of groups whose fronts touch
+  has a cheapest contact, and ``links`` picks among the contacts: their minimum spanning tree
+  (``scipy.sparse.csgraph.minimum_spanning_tree``, the default), each group's cheapest (a Borůvka
+  round) or the single cheapest; the picked links are traced back through the predecessors.
 * :func:`nearest_path`: from one cell to the nearest of a set of targets, the search bounded by a radius
   that grows until a target is reached.
 * :func:`shortest_path`: start to goal, exact (the grid A* baseline): the graph holds only the cells of the
