@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 from functools import partial
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 from peers import pyastar2d_path  # benchmarks/peers.py, beside this script
@@ -21,10 +22,28 @@ from companion.maps.dungeon import DungeonParams, generate_dungeons
 from companion.maps.grid import OccupancyGrid
 from companion.maps.regions import sample_queries
 from companion.roadmap.build import build_roadmap
+from companion.roadmap.graph import Roadmap
 from companion.roadmap.grid_astar import grid_astar
 from companion.roadmap.maprm import build_maprm
 from companion.roadmap.polygons import obstacle_polygons
 from companion.skeleton import ZhangSuenSkeletonizer, get_skeletonizer
+
+
+class _PythonAStar:
+    """The query search as it was before companion.roadmap.search: Roadmap._astar, pure Python."""
+
+    def __init__(self, rm: Roadmap) -> None:
+        self.rm = rm
+
+    def path(self, s: int, g: int, *, clearance_weight: float = 0.0) -> SimpleNamespace:
+        return SimpleNamespace(chain=self.rm._astar(s, g)[0])
+
+
+def _before(rm: Roadmap) -> Roadmap:
+    """A copy of ``rm`` whose queries search with the pure-Python A* (the 'before' rows)."""
+    old = Roadmap(rm.grid, rm.vertices_rc, rm.edges, method=rm.method)
+    old.__dict__["search"] = _PythonAStar(old)  # replaces the cached compiled search
+    return old
 
 
 def bench_size(size: int, n_maps: int, n_queries: int, repeats: int, seed: int) -> dict[str, float]:
@@ -54,12 +73,20 @@ def bench_size(size: int, n_maps: int, n_queries: int, repeats: int, seed: int) 
         )
         add("zs build with repair", float(np.median([sum(b.timings_ms.values()) for b in builds])))
         rm = builds[0]
+        rm_before = _before(rm)
+        rm.search.edge_clearances()  # once per roadmap (a distance transform), not per weighted query
         sk_builds = [build_roadmap(grid, skelunet) for _ in range(repeats)]
         add("skelunet build with repair", float(np.median([sum(b.timings_ms.values()) for b in sk_builds])))
         mp = build_maprm(grid, rng=np.random.default_rng(seed), n_samples=max(200, size * size // 40))
         add("maprm build with repair", float(sum(mp.timings_ms.values())))
         for s, g in sample_queries(grid.free, n_queries, rng):
             add("zs roadmap query", median_ms(partial(rm.query, s, g), repeats))
+            before = median_ms(partial(rm_before.query, s, g), repeats)
+            add("zs roadmap query, pure-Python A* (before)", before)
+            add(
+                "zs roadmap query, clearance weight 1",
+                median_ms(partial(rm.query, s, g, clearance_weight=1.0), repeats),
+            )
             add("maprm roadmap query", median_ms(partial(mp.query, s, g), repeats))
             add("pyastar2d grid A* (peer)", median_ms(partial(pyastar2d_path, grid.free, s, g), repeats))
             if size <= 256:  # pure-Python grid A* takes about half a second a query at 1024²

@@ -173,6 +173,7 @@ class Roadmap:
             self.edges,
             lengths.astype(np.float64),
             edge_clearance=lambda: edge_clearance_px(self.grid.free, self.vertices_rc, self.edges),
+            vertices_xy=self._xy,
         )
 
     @cached_property

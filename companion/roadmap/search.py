@@ -27,6 +27,7 @@ stays an admissible heuristic for any A* over it.
 
 from __future__ import annotations
 
+import heapq
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -41,6 +42,9 @@ from companion.roadmap.costs import check_clearance_weight, path_cost
 __all__ = ["RoadmapSearch", "SearchResult", "NO_PATH_REASON"]
 
 NO_PATH_REASON = "the roadmap does not join start and goal (its components are not repaired)"
+# Up to this many vertices a pure-Python A* (Euclidean heuristic) beats the compiled Dijkstra's call
+# overhead (measured: 0.017 vs 0.026 ms at about 100 vertices, 0.11 vs 0.046 ms at about 800).
+PYTHON_MAX_VERTICES = 200
 
 
 @dataclass(frozen=True)
@@ -64,6 +68,10 @@ class RoadmapSearch:
     edge_clearance : callable returning float (E,), optional
         The clearance of every edge (:func:`companion.roadmap.costs.edge_clearance_px`), called on the first
         query with a clearance weight > 0 (a distance transform of the map: not needed otherwise).
+    vertices_xy : float (V, 2), optional
+        Vertex coordinates (cells); with them, graphs of at most :data:`PYTHON_MAX_VERTICES` vertices are
+        searched by a pure-Python A* with the Euclidean heuristic (admissible: every edge weighs at least
+        its Euclidean length), faster there than the compiled call.
     """
 
     def __init__(
@@ -73,6 +81,7 @@ class RoadmapSearch:
         lengths_px: np.ndarray,
         *,
         edge_clearance: Callable[[], np.ndarray] | None = None,
+        vertices_xy: np.ndarray | None = None,
     ) -> None:
         n = int(vertex_count)
         edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
@@ -92,6 +101,8 @@ class RoadmapSearch:
         self._arc_keys_order = np.argsort(keys, kind="stable")
         self._arc_keys_sorted = keys[self._arc_keys_order]
         self._edge_clearance = edge_clearance
+        self._xy = None if vertices_xy is None else np.asarray(vertices_xy, dtype=np.float64).reshape(n, 2)
+        self._lists: tuple[list[int], list[int], list[float]] | None = None
         self._arc_clear: np.ndarray | None = None
         self._levels: np.ndarray | None = None
 
@@ -105,6 +116,54 @@ class RoadmapSearch:
             self._levels = np.unique(clear)
         assert self._levels is not None
         return self._arc_clear, self._levels
+
+    def edge_clearances(self) -> np.ndarray:
+        """The clearance of every arc, float (2E,) cells, in CSR order; computed on the first call."""
+        return self._clearances()[0]
+
+    def _astar(self, s: int, g: int, arc_len: np.ndarray) -> tuple[list[int], float] | None:
+        """Pure-Python A* over the CSR arcs weighted ``arc_len`` (inf: no arc); None when g is unreached."""
+        assert self._xy is not None
+        if self._lists is None:
+            self._lists = (self._indptr.tolist(), self._dst.tolist(), [])
+        indptr, nbr, _ = self._lists
+        wt = arc_len.tolist()
+        xy = self._xy
+        h = np.hypot(xy[:, 0] - xy[g, 0], xy[:, 1] - xy[g, 1]).tolist()
+        n = self.vertex_count
+        cost = [math.inf] * n
+        parent = [-1] * n
+        closed = bytearray(n)
+        cost[s] = 0.0
+        heap = [(h[s], s)]
+        pop, push = heapq.heappop, heapq.heappush
+        while heap:
+            _, v = pop(heap)
+            if closed[v]:
+                continue
+            if v == g:
+                chain = [v]
+                while chain[-1] != s:
+                    chain.append(parent[chain[-1]])
+                return chain[::-1], cost[g]
+            closed[v] = 1
+            cv = cost[v]
+            for e in range(indptr[v], indptr[v + 1]):
+                u = nbr[e]
+                nc = cv + wt[e]
+                if nc < cost[u]:
+                    cost[u] = nc
+                    parent[u] = v
+                    push(heap, (nc + h[u], u))
+        return None
+
+    def _search(self, s: int, g: int, arc_len: np.ndarray | None) -> tuple[list[int], float] | None:
+        """The shortest chain on arcs weighted ``arc_len`` (None: the lengths); None when unreached."""
+        if self._xy is not None and self.vertex_count <= PYTHON_MAX_VERTICES:
+            return self._astar(s, g, self._arc_len if arc_len is None else arc_len)
+        if arc_len is None:
+            return self._shortest(s, g, self._graph)
+        return self._shortest(s, g, csr_matrix((arc_len, self._dst, self._indptr), shape=self._graph.shape))
 
     def _shortest(self, s: int, g: int, graph: csr_matrix) -> tuple[list[int], float] | None:
         dist, pred = dijkstra(graph, directed=True, indices=s, return_predecessors=True)
@@ -133,12 +192,11 @@ class RoadmapSearch:
         given) and its length in cells; NoPathError when they are not joined."""
         if s == g:
             return [s], 0.0
-        graph = self._graph
+        data = None
         if min_clearance_px is not None:
             arc_clear, _ = self._clearances()
             data = np.where(arc_clear >= min_clearance_px, self._arc_len, np.inf)
-            graph = csr_matrix((data, self._dst, self._indptr), shape=graph.shape)
-        found = self._shortest(s, g, graph)
+        found = self._search(s, g, data)
         if found is None:
             raise NoPathError(NO_PATH_REASON)
         return found
@@ -165,7 +223,7 @@ class RoadmapSearch:
                 break
             t = float(levels[i])
             data = np.where(arc_clear >= t, self._arc_len, np.inf)
-            found = self._shortest(s, g, csr_matrix((data, self._dst, self._indptr), shape=self._graph.shape))
+            found = self._search(s, g, data)
             searches += 1
             if found is None:
                 break

@@ -35,14 +35,20 @@ def test_hand_built_graph_shortest_and_unreachable():
         rs.shortest(0, 2, min_clearance_px=6.0)
 
 
-def test_search_equals_pure_python_astar_on_many_maps():
-    """Every query of every map: the same length to 1e-9; the same vertex chain unless two chains tie."""
+@pytest.mark.parametrize("kernel", ["roadmap's", "compiled"])
+def test_search_equals_pure_python_astar_on_many_maps(kernel):
+    """Every query of every map: the same length to 1e-9; the same vertex chain unless two chains tie.
+    ``roadmap's``: the roadmap's own search (small graphs: Python A*); ``compiled``: SciPy's, always."""
     rng = np.random.default_rng(15)
     compared = same_chain = 0
     for name, rm in roadmaps():
+        search = rm.search
+        if kernel == "compiled":
+            d = rm.vertices_rc[rm.edges[:, 0]] - rm.vertices_rc[rm.edges[:, 1]]
+            search = RoadmapSearch(rm.vertex_count, rm.edges, np.hypot(d[:, 0], d[:, 1]).astype(float))
         for s, g in vertex_pairs(rm, 40, rng):
             chain_ref, length_ref = rm._astar(s, g)
-            found = rm.search.path(s, g)
+            found = search.path(s, g)
             assert abs(found.length_px - length_ref) <= 1e-9, (name, s, g)
             c = np.asarray(found.chain)
             assert c[0] == s and c[-1] == g
