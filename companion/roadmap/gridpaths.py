@@ -123,24 +123,29 @@ def cells_graph(
     cell_cost: np.ndarray | None = None,
     corner_cutting: bool = False,
 ) -> GridGraph:
-    """:func:`grid_graph` of a sparse set of passable cells (O(N log N), no array of the grid's size).
+    """:func:`grid_graph` of a sparse set of passable cells (no array of the grid's size).
 
     ``cells`` int (N,) sorted unique flat indices into an (h, w) grid; ``cell_cost`` float (N,) per cell.
+    Neighbours are looked up in a node index over the rows the cells span (plus a padding row above and
+    two below, so every neighbour offset stays inside it).
     """
     h, w = shape
     cells = np.asarray(cells, dtype=np.int64)
     n = cells.size
     col = cells % w
+    base = (int(cells[0]) // w - 1) * w if n else 0
+    span = (int(cells[-1]) // w + 3) * w - base if n else 0
+    node_of = np.full(span, -1, dtype=np.int64)
+    node_of[cells - base] = np.arange(n)
+    at = cells - base
 
     def lookup(dr: int, dc: int) -> np.ndarray:
-        target = cells + dr * w + dc
-        pos = np.minimum(np.searchsorted(cells, target), max(n - 1, 0))
-        ok = cells[pos] == target if n else np.zeros(0, dtype=bool)
+        found = node_of[at + (dr * w + dc)]
         if dc > 0:
-            ok &= col < w - 1
+            found[col == w - 1] = -1
         elif dc < 0:
-            ok &= col > 0
-        return np.where(ok, pos, -1)
+            found[col == 0] = -1
+        return found
 
     dst = np.stack([lookup(dr, dc) for dr, dc in _FORWARD], axis=1)
     if not corner_cutting:
