@@ -13,7 +13,7 @@ Prints Markdown tables of medians with ratios to peers measured in the same run:
 * grid A* (``grid_astar``) against pyastar2d (C++) and the pure-Python A* this project used before, on
   dungeons of 64², 256² and 1024².
 
-    python benchmarks/bench_scale.py [--quick] [--out table.md]
+    python benchmarks/bench_scale.py [--quick] [--repeats N] [--only build|join|astar] [--out table.md]
 """
 
 from __future__ import annotations
@@ -195,11 +195,12 @@ def table(title: str, results: dict[str, dict[str, float]], peer: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="fewer repeats, no shared maps")
+    ap.add_argument("--repeats", type=int, default=3, help="timed runs per build and join (median)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--only", choices=("build", "join", "astar"), help="run one section")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args(argv)
-    reps = 1 if args.quick else 3
+    reps = 1 if args.quick else args.repeats
     out = []
     if args.only in (None, "build"):
         grids = {
