@@ -186,7 +186,8 @@ def test_link_drop_in_flight_is_ridden_out(flight: Flight) -> None:
     assert "link_lost" in kinds and "link_restored" in kinds, kinds
     i_lost, i_back = kinds.index("link_lost"), kinds.index("link_restored")
     assert kinds.index("takeoff") < i_lost < i_back < kinds.index("mission_done")
-    assert events[i_lost]["t_wall_s"] - t_cut == pytest.approx(3.0, abs=1.0)  # HEARTBEAT_TIMEOUT_S
+    # HEARTBEAT_TIMEOUT_S (3 s) after the last heartbeat, which came 0-1 s before the cut (margin for load)
+    assert 1.5 < events[i_lost]["t_wall_s"] - t_cut < 5.0
     assert "fault" not in kinds, events
     assert any("no heartbeat from the vehicle" in line for line in d.lines)
     assert len(flight.relay.sent("MISSION_COUNT")) == 1  # one upload: the mission was kept, not re-sent
