@@ -13,6 +13,7 @@ over UDP MAVLink, :mod:`ground_tools.benchmark_fly`). Outputs: ``queries.csv`` (
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import math
 import multiprocessing
@@ -29,7 +30,7 @@ from tqdm import tqdm
 
 from companion.cli_args import add_arguments, from_args
 from companion.errors import InputError, NoPathError, SkelNavError
-from companion.maps.dungeon import write_dungeon_set
+from companion.maps.dungeon import generate_dungeon, write_dungeon_set
 from companion.maps.grid import OccupancyGrid
 from companion.maps.io import MAP_SUFFIXES, load_map
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions, sample_queries
@@ -278,7 +279,7 @@ def _prepare_maps(cfg: BenchmarkConfig) -> tuple[list[Path], dict[str, Occupancy
 
 def _sample(cfg: BenchmarkConfig, files: list[Path], grids: dict[str, OccupancyGrid]) -> list[Query]:
     rng = np.random.default_rng(cfg.seed)
-    queries = []
+    queries: list[Query] = []
     for p in files:
         pairs = sample_queries(grids[p.name].free, cfg.queries_per_map, rng)
         queries.extend(Query(p.name, i, s, g) for i, (s, g) in enumerate(pairs))
@@ -291,9 +292,16 @@ _PLANNERS: dict[str, Planner] = {}
 
 
 def _init_worker(methods: tuple[str, ...], seed: int) -> None:
+    """The planners of this process, each prepared once on a throw-away dungeon map so that one-time costs
+    (loading the SkelUnet model into onnxruntime, first calls of compiled kernels) stay out of build_ms."""
     _PLANNERS.clear()
+    warm, _ = generate_dungeon(np.random.default_rng(0))
+    warm_grid = OccupancyGrid.from_obstacles(warm)
     for m in methods:
-        _PLANNERS[m] = make_planner(m, PlannerOptions(seed=seed))
+        planner = make_planner(m, PlannerOptions(seed=seed))
+        with contextlib.suppress(SkelNavError):
+            planner.prepare(warm_grid)
+        _PLANNERS[m] = planner
 
 
 def _finite(x: float) -> float | str:
@@ -422,7 +430,8 @@ def run_benchmark(cfg: BenchmarkConfig) -> dict[str, Any]:
         columns += list(benchmark_fly.FLIGHT_COLUMNS)
         _say(cfg, f"flew {sum(1 for r in rows if r.get('flown') == 1)} paths in {fly_wall_s:.1f} s")
     _write_csv(cfg.out / "queries.csv", rows, columns)
-    np.savez_compressed(cfg.out / "paths.npz", **{f"r{i}": p for i, p in enumerate(paths) if p is not None})
+    saved = {f"r{i}": p for i, p in enumerate(paths) if p is not None}
+    np.savez_compressed(cfg.out / "paths.npz", **saved)  # type: ignore[arg-type]  # numpy's stub
     summary = report.summarize(rows, cfg.methods)
     _write_csv(cfg.out / "summary.csv", summary, report.SUMMARY_COLUMNS)
     cov_rows: list[dict[str, Any]] = []

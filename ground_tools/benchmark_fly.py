@@ -40,6 +40,7 @@ from companion.mavlink.geodesy import MapAnchor
 from companion.mavlink.link import MavLink
 from companion.mavlink.mission_client import MissionClient
 from companion.mavlink.vehicle import GUIDED, Vehicle
+from companion.roadmap.graph import Roadmap
 from companion.roadmap.planners import PlanResult
 from companion.roadmap.simplify import clearance_field_px
 from ground_tools.collision import FootprintOptions, footprint_collisions, vehicle_footprint_radius_m
@@ -52,9 +53,9 @@ REPO = Path(__file__).resolve().parents[1]
 #: GLOBAL_POSITION_INT rate asked of the simulator, Hz of simulated time.
 TELEMETRY_RATE_HZ = 10.0
 FLIGHT_COLUMNS = (
-    "flown", "fly_reason", "n_waypoints", "flight_time_s", "fly_wall_s", "speedup", "n_fixes", "collisions",
-    "collision_events", "near_collisions", "endpoint_collisions", "planned_collisions", "min_clearance_m",
-    "tracking_rms_m", "tracking_max_m", "goal_error_m",
+    "flown", "fly_reason", "n_waypoints", "flight_time_s", "airborne_time_s", "fly_wall_s", "speedup",
+    "n_fixes", "collisions", "collision_events", "near_collisions", "endpoint_collisions",
+    "planned_collisions", "min_clearance_m", "tracking_rms_m", "tracking_max_m", "goal_error_m",
 )  # fmt: skip
 _CONNECT_TIMEOUT_S = 60.0  # a simulator's start on a loaded machine (imports, first heartbeat)
 _START_TRIES = 2
@@ -75,9 +76,14 @@ class _FixedPlanner:
     """Hands ``plan_mission`` the path already planned (the benchmark timed the planning)."""
 
     name = "fixed"
+    method_id = "fixed"
+    roadmap: Roadmap | None = None
 
     def __init__(self, path_rc: np.ndarray) -> None:
         self.path_rc = np.asarray(path_rc, dtype=float)
+
+    def prepare(self, grid: OccupancyGrid, *, roadmap_file: Path | None = None) -> dict[str, float]:
+        return {}
 
     def plan(self, start_rc: tuple[int, int], goal_rc: tuple[int, int]) -> PlanResult:
         p = self.path_rc
@@ -160,6 +166,7 @@ class _Sim:
             v.arm()
             v.takeoff(shape.alt_rel_m, timeout_s=timeout_s)
             v.start_mission()
+            auto_wall_s = time.monotonic()  # MISSION_START acknowledged: the mission runs
             v.wait_until(lambda st: not st.armed, timeout_s, "the mission to land and disarm")
         finally:
             self._recording.clear()
@@ -167,7 +174,7 @@ class _Sim:
         reached = v.reached_since(first_reached)
         fixes = np.asarray(self._fixes, dtype=float).reshape(-1, 5)
         return _judge(grid, anchor, plan.path_m, job, fixes, reached, len(plan.items), len(plan.waypoints_rc),
-                      wall_s)  # fmt: skip
+                      wall_s, auto_wall_s)  # fmt: skip
 
 
 _FOOTPRINT = FootprintOptions()
@@ -176,7 +183,8 @@ _ENDPOINT_ZONE_M = vehicle_footprint_radius_m() + _FOOTPRINT.near_margin_m
 
 
 def _judge(grid: OccupancyGrid, anchor: MapAnchor, path_m: np.ndarray, job: FlightJob, fixes: np.ndarray,
-           reached: list[int], n_items: int, n_waypoints: int, wall_s: float) -> dict[str, Any]:  # fmt: skip
+           reached: list[int], n_items: int, n_waypoints: int, wall_s: float,
+           auto_wall_s: float) -> dict[str, Any]:  # fmt: skip
     out: dict[str, Any] = {"n_waypoints": n_waypoints, "fly_wall_s": round(wall_s, 4), "n_fixes": len(fixes)}
     if len(fixes) > 1 and fixes[-1, 4] > fixes[0, 4]:
         out["speedup"] = (fixes[-1, 0] - fixes[0, 0]) / (fixes[-1, 4] - fixes[0, 4])
@@ -193,10 +201,13 @@ def _judge(grid: OccupancyGrid, anchor: MapAnchor, path_m: np.ndarray, job: Flig
     hits = col.samples_xy_m[col.collision]
     to_end = np.minimum(np.hypot(*(hits - start_m).T), np.hypot(*(hits - goal_m).T))
     done = n_items - 1 in reached
+    after = fixes[fixes[:, 4] >= auto_wall_s]
+    t_auto_s = float(after[0, 0]) if len(after) else math.nan  # simulated time the mission started
     out.update(
         flown=1 if done else 0,
         fly_reason="" if done else f"mission not completed (reached {reached[-3:]})",
-        flight_time_s=float(up[-1, 0] - up[0, 0]),
+        flight_time_s=float(up[-1, 0] - t_auto_s),
+        airborne_time_s=float(up[-1, 0] - up[0, 0]),
         collisions=col.n_collisions,
         collision_events=col.n_collision_events,
         near_collisions=col.n_near,
@@ -311,5 +322,5 @@ def fly_rows(cfg: Any, rows: list[dict[str, Any]], paths: list[np.ndarray | None
     for j in jobs:
         if j.row not in done:
             rows[j.row].update(flown=0, fly_reason="the flight worker died")
-    np.savez_compressed(cfg.out / "flights.npz", **trajectories)
+    np.savez_compressed(cfg.out / "flights.npz", **trajectories)  # type: ignore[arg-type]  # numpy's stub
     return time.perf_counter() - t0

@@ -35,9 +35,9 @@ PAPER_TABLE5: dict[str, dict[str, float]] = {
 
 #: Flight columns summarised (``flight`` group), in order.
 FLIGHT_METRICS = (
-    "flown_ok", "flight_time_s", "collisions", "collision_events", "near_collisions", "endpoint_collisions",
-    "planned_collisions", "min_clearance_m",
-    "tracking_rms_m", "tracking_max_m", "goal_error_m", "speedup",
+    "flown_ok", "flight_time_s", "airborne_time_s", "collisions", "collision_events", "near_collisions",
+    "endpoint_collisions", "planned_collisions", "min_clearance_m", "tracking_rms_m", "tracking_max_m",
+    "goal_error_m", "speedup",
 )  # fmt: skip
 _PLANNING = ("success", "reachable", "length_m", "build_ms", "query_ms")
 

@@ -44,7 +44,8 @@ def test_two_maps_flown_through_vehicle_sim(tmp_path: Path) -> None:
         assert up[:, 3].max() < cfg.fly_alt_m + 0.5  # flew at the mission's altitude
         chord_m = float(np.hypot(*(goal_m - start_m)))
         t_s = float(r["flight_time_s"])
-        assert t_s == pytest.approx(up[-1, 0] - up[0, 0])
+        assert float(r["airborne_time_s"]) == pytest.approx(up[-1, 0] - up[0, 0])
+        assert 0 < t_s < float(r["airborne_time_s"])  # the mission starts after the take-off
         assert t_s >= chord_m / (cfg.fly_speed_m_s * 1.2)  # it cannot have flown faster than cruise
         # The judged numbers, recomputed from the saved fixes and the saved plan.
         col = footprint_collisions(grid, up[:, 1:3], FootprintOptions())
