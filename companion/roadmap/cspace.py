@@ -402,7 +402,7 @@ class RobotSpace:
         return d1 + min(max(d2, d1), d1 + 1.0)
 
     def _robot(self) -> str:
-        return f"no path for a {self.robot_radius_m:.2f} m robot"
+        return f"no path for a {self.robot_radius_m:.3g} m robot"
 
     def _where(self, r: int, c: int) -> str:
         x, y = self.grid.px_to_world(np.array([[float(c), float(r)]]))[0]
