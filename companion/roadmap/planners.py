@@ -133,13 +133,16 @@ class Planner(Protocol):
     def prepare(self, grid: OccupancyGrid, *, roadmap_file: Path | None = None) -> dict[str, float]:
         """Get ready to plan on ``grid``; returns the stage timings in ms.
 
+        Every method plans in the configuration space of a disc of ``options.robot_radius_m``
+        (:class:`~companion.roadmap.cspace.RobotSpace`): the roadmap, or A*'s grid, is the inflated map's.
         With ``roadmap_file``: load it if it exists and check it was built by this ``method_id`` for this
-        very grid (else InputError), or build the roadmap and save it there. Grid A* has no roadmap and
-        ignores the file."""
+        very grid and radius (else InputError), or build the roadmap and save it there. Grid A* has no
+        roadmap and ignores the file."""
         ...
 
     def plan(self, start_rc: tuple[int, int], goal_rc: tuple[int, int]) -> PlanResult:
-        """The path between two cells (row, col); NoPathError when there is none."""
+        """The path between two cells (row, col); NoPathError when there is none, with the reason (for a
+        disc: a start or goal too close to a wall, or the narrowest passage on the way and its width)."""
         ...
 
 
