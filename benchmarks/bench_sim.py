@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import math
 import os
 import select
 import socket
@@ -32,8 +31,14 @@ import threading
 import time
 from pathlib import Path
 
-import pymap3d
-
+from companion.mavlink.mission_client import encode_mission_item
+from companion.mavlink.mission_items import (
+    MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    MAV_CMD_NAV_TAKEOFF,
+    MAV_FRAME_MISSION,
+    ned_mission_item,
+)
+from companion.mavlink.mission_items import MissionItem as ItemIn
 from vehicle_sim.autopilot import Mode
 from vehicle_sim.config import SimConfig
 from vehicle_sim.geo import DEFAULT_HOME, Home
@@ -47,14 +52,20 @@ HOME = (DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_m)
 
 
 def _mission() -> Mission:
-    def wp(seq: int, n: float, e: float, command: int = 16) -> MissionItem:
-        lat, lon, _ = pymap3d.ned2geodetic(n, e, 0.0, *HOME)
-        return MissionItem(seq, 6, command, 0, 1, 0.0, 1.0, 0.0, math.nan, float(lat), float(lon), 10.0)
-
+    """Take-off, three laps of a 40 m square at 10 m, RTL: built by the companion's mission code."""
+    home = HOME
     pts = [(40, 0), (40, 40), (0, 40), (0, 0)] * 3
-    items = [wp(0, 0, 0, 22)] + [wp(i + 1, n, e) for i, (n, e) in enumerate(pts)]
-    items.append(MissionItem(len(items), 2, 20, 0, 1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
-    return Mission(tuple(items))
+    items = [ned_mission_item(0, 0, 0, 10.0, home_geo=home, command=MAV_CMD_NAV_TAKEOFF, radius_m=1.0)]
+    items += [
+        ned_mission_item(i + 1, n, e, 10.0, home_geo=home, radius_m=1.0) for i, (n, e) in enumerate(pts)
+    ]
+    items.append(ItemIn(len(items), MAV_FRAME_MISSION, MAV_CMD_NAV_RETURN_TO_LAUNCH))
+    fields = ("seq", "frame", "command", "current", "autocontinue", "param1", "param2", "param3", "param4")
+    return Mission(
+        tuple(
+            MissionItem(*(getattr(it, f) for f in fields), it.lat_deg, it.lon_deg, it.alt_m) for it in items
+        )
+    )
 
 
 def _start(v: Vehicle) -> None:
@@ -136,9 +147,9 @@ def bench_sim(
     return sim.vehicle.t_s, wall, sum(r.packets for r in rx)
 
 
-def _upload_items(n: int) -> list[tuple[float, float, float]]:
-    """(lat_deg, lon_deg, alt_m above home) of ``n`` waypoints 2 m apart, north of home."""
-    return [(*pymap3d.ned2geodetic(2.0 * i, 0.0, 0.0, *HOME)[:2], 10.0) for i in range(n)]
+def _upload_items(n: int) -> list[ItemIn]:
+    """``n`` waypoints 2 m apart, north of home, 10 m up (the companion's mission items)."""
+    return [ned_mission_item(i, 2.0 * i, 0.0, 10.0, home_geo=HOME, radius_m=1.0) for i in range(n)]
 
 
 def _free_udp_port() -> int:
@@ -177,12 +188,8 @@ def upload_pymavlink(n: int, reps: int) -> list[float]:
             if conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.2) is not None:
                 break
             assert time.monotonic() < deadline, "no HEARTBEAT from the simulator"
-        m = mavutil.mavlink
         items = [
-            m.MAVLink_mission_item_int_message(
-                1, 1, i, 6, 16, 0, 1, 0.0, 1.0, 0.0, math.nan, round(lat * 1e7), round(lon * 1e7), alt, 0
-            )
-            for i, (lat, lon, alt) in enumerate(_upload_items(n))
+            encode_mission_item(conn.mav, item=it, target=(1, 1)) for it in _upload_items(n)
         ]
         times = []
         for _ in range(reps):
@@ -218,10 +225,11 @@ async def _mavsdk_uploads(port: int, n: int, reps: int) -> list[float]:
         mission = MissionRawAsync(system)
         items = [
             RawItem(
-                seq=i, frame=6, command=16, current=int(i == 0), autocontinue=1, param1=0.0, param2=1.0,
-                param3=0.0, param4=math.nan, x=round(lat * 1e7), y=round(lon * 1e7), z=alt, mission_type=0,
+                seq=it.seq, frame=it.frame, command=it.command, current=it.current,
+                autocontinue=it.autocontinue, param1=it.param1, param2=it.param2, param3=it.param3,
+                param4=it.param4, x=it.x_int, y=it.y_int, z=it.alt_m, mission_type=0,
             )
-            for i, (lat, lon, alt) in enumerate(_upload_items(n))
+            for it in _upload_items(n)
         ]  # fmt: skip
         await asyncio.sleep(1.0)  # let MAVSDK finish its own start-up requests
         times = []
