@@ -327,3 +327,40 @@ def test_real_maps_just_wider_found_just_narrower_refused(map_path: Path) -> Non
         if checked == 3:
             break
     assert checked >= 1
+
+
+# -- the daemon and upload plan for the vehicle ------------------------------------------------------------
+def test_daemon_config_gives_the_vehicles_radius(tmp_path: Path) -> None:
+    from companion.daemon.config import DEFAULT_CONFIG, load_config
+    from companion.daemon.daemon import prepare_planner
+    from companion.roadmap.cspace import vehicle_half_span_m
+
+    cfg = load_config(DEFAULT_CONFIG)
+    want = vehicle_half_span_m() + 0.05
+    assert cfg.planner.tracking_margin_m == 0.05 and cfg.planner.radius_m() == pytest.approx(want)
+    _, planner, _ = prepare_planner(cfg)
+    assert planner.roadmap is not None and planner.roadmap.robot_radius_m == pytest.approx(want)
+    text = DEFAULT_CONFIG.read_text().replace("tracking_margin_m = 0.05", "robot_radius_m = 0.1")
+    text = text.replace(
+        '"../companion/data/default_map.png"',
+        f'"{DEFAULT_CONFIG.parent.parent}/companion/data/default_map.png"',
+    )
+    f = tmp_path / "c.toml"
+    f.write_text(text)
+    assert load_config(f).planner.radius_m() == 0.1
+    f.write_text(text.replace("robot_radius_m = 0.1", "tracking_margin_m = -0.1"))
+    with pytest.raises(InputError, match="tracking_margin_m must be in"):
+        load_config(f)
+    f.write_text(text.replace("robot_radius_m = 0.1", f'vehicle_file = "{tmp_path / "none.toml"}"'))
+    with pytest.raises(InputError, match="vehicle file not found"):
+        load_config(f)
+
+
+def test_upload_plans_for_the_vehicle_by_default(tmp_path: Path, capsys) -> None:
+    repo = Path(__file__).resolve().parents[3]
+    args = ["upload", "--map", str(repo / "companion" / "data" / "default_map.png"), "--goal", "77,120",
+            "--dry-run", str(tmp_path / "m.waypoints"), "--anchor", "47.0,8.0"]  # fmt: skip
+    assert main([*args, "--start", "8,108"]) == 3  # that room's door is 0.50 m: too narrow for the vehicle
+    assert "the passage at (0.69, 7.69) m is 0.50 m wide" in capsys.readouterr().err
+    assert main([*args, "--start", "8,108", "--robot-radius-m", "0"]) == 0  # a point gets through
+    assert main([*args, "--start", "13,53"]) == 0
