@@ -40,9 +40,11 @@ class _PythonAStar:
 
 
 def _before(rm: Roadmap) -> Roadmap:
-    """A copy of ``rm`` whose queries search with the pure-Python A* (the 'before' rows)."""
+    """A copy of ``rm`` whose queries join and search as before companion.roadmap.search: the joins with the
+    exact segment test only, the search with the pure-Python A* (the 'before' row)."""
     old = Roadmap(rm.grid, rm.vertices_rc, rm.edges, method=rm.method)
     old.__dict__["search"] = _PythonAStar(old)  # replaces the cached compiled search
+    old.__dict__["_reach_px"] = np.zeros(rm.grid.shape)  # no free-disc walk: every join checks exactly
     return old
 
 

@@ -34,7 +34,7 @@ from companion.roadmap.polygons import obstacle_polygons
 
 if TYPE_CHECKING:
     import networkx as nx
-from companion.roadmap.search import RoadmapSearch
+from companion.roadmap.search import RoadmapSearch, reach_field_px, segment_in_free_discs
 
 __all__ = ["Roadmap", "RoadmapPath", "knn_edges", "check_query", "DEFAULT_K"]
 
@@ -177,6 +177,12 @@ class Roadmap:
         )
 
     @cached_property
+    def _reach_px(self) -> np.ndarray:
+        """Per cell, the distance to the nearest cell that is not free or off the map (a distance
+        transform, computed on the first long join: :func:`companion.roadmap.search.reach_field_px`)."""
+        return reach_field_px(self.grid.free)
+
+    @cached_property
     def obstacles(self) -> list[Polygon]:
         """The obstacles as exact polygons (SEEK_CORNERS + CONNECT_POLYGON, image frame, cells), traced on
         first use: the edge check works on the grid itself, so a build does not need them."""
@@ -268,6 +274,9 @@ class Roadmap:
                 if not segment_collides(self._occupied, xy, self._xy_list[v]):
                     return int(v), [cell]
         elif near.size:  # long segments: one vectorized call costs less than a Python walk along each
+            # ... unless a walk of free discs proves the nearest one visible in a few steps (open space)
+            if segment_in_free_discs(self._reach_px, xy, self._xy_list[int(near[0])]):
+                return int(near[0]), [cell]
             free = ~segments_collide(self._occupied, np.repeat(p, near.size, axis=0), self._xy_int[near])
             if free.any():
                 return int(near[np.argmax(free)]), [cell]
