@@ -72,19 +72,28 @@ def parse_goal_args(args: argparse.Namespace) -> Goal | None:
         raise InputError(str(exc)) from None
 
 
-def parse_anchor(text: str) -> tuple[float, float, float]:
-    """``LAT,LON[,HEADING_DEG]`` → (lat, lon, heading)."""
+def _latlon_and(text: str, flag: str, third: str) -> tuple[float, float, float]:
+    """``LAT,LON[,X]`` → (lat, lon, X or 0); InputError naming ``flag``."""
     parts = text.split(",")
     try:
         if len(parts) not in (2, 3):
             raise ValueError
         vals = [float(p) for p in parts]
     except ValueError:
-        raise InputError(f"--anchor must be LAT,LON[,HEADING_DEG], got {text!r}") from None
-    lat, lon = vals[0], vals[1]
-    if not (abs(lat) < 90 and abs(lon) <= 180) or not all(np.isfinite(vals)):
-        raise InputError(f"--anchor out of range: {text!r}")
-    return lat, lon, vals[2] if len(vals) == 3 else 0.0
+        raise InputError(f"{flag} must be LAT,LON[,{third}], got {text!r}") from None
+    if not (abs(vals[0]) < 90 and abs(vals[1]) <= 180) or not all(np.isfinite(vals)):
+        raise InputError(f"{flag} out of range: {text!r}")
+    return vals[0], vals[1], vals[2] if len(vals) == 3 else 0.0
+
+
+def parse_anchor(text: str) -> tuple[float, float, float]:
+    """``LAT,LON[,HEADING_DEG]`` → (lat, lon, heading, default 0)."""
+    return _latlon_and(text, "--anchor", "HEADING_DEG")
+
+
+def parse_home(text: str) -> tuple[float, float, float]:
+    """``LAT,LON[,ALT_M]`` → (lat, lon, alt above mean sea level, default 0)."""
+    return _latlon_and(text, "--home", "ALT_M")
 
 
 def _overrides(cfg: CompanionConfig, args: argparse.Namespace) -> CompanionConfig:
@@ -111,20 +120,6 @@ def _overrides(cfg: CompanionConfig, args: argparse.Namespace) -> CompanionConfi
         return replace(cfg, zenoh=z)
     except ValueError as exc:
         raise InputError(str(exc)) from None
-
-
-def parse_home(text: str) -> tuple[float, float, float]:
-    """``LAT,LON[,ALT_M]`` → (lat, lon, alt above mean sea level, default 0)."""
-    parts = text.split(",")
-    try:
-        if len(parts) not in (2, 3):
-            raise ValueError
-        vals = [float(p) for p in parts]
-    except ValueError:
-        raise InputError(f"--home must be LAT,LON[,ALT_M], got {text!r}") from None
-    if not (abs(vals[0]) < 90 and abs(vals[1]) <= 180) or not all(np.isfinite(vals)):
-        raise InputError(f"--home out of range: {text!r}")
-    return vals[0], vals[1], vals[2] if len(vals) == 3 else 0.0
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

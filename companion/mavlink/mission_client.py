@@ -226,49 +226,51 @@ class MissionClient:
         except MissionError as exc:
             raise MissionError(f"mission upload failed: the final ACK was lost and {exc}") from None
 
-    def download(self) -> list[MissionItem]:
-        """The vehicle's mission, item 0 first; MissionError when it stops answering."""
-        ts, tc = self._target
+    def _ask(self, q: queue.Queue[Any], send: Callable[[Any], Any], accept: Callable[[Any], Any]) -> Any:
+        """Send ``send`` and wait for a message ``accept`` maps to a value (not None), asking again after
+        each timeout; None when every try timed out."""
         t = self.timing
-        with self.link.subscription(["MISSION_COUNT"]) as q:
-            count = None
-            for _ in range(t.retries + 1):
-                self.link.send(lambda mav: mav.mission_request_list_encode(ts, tc, _MISSION_TYPE))
-                deadline = time.monotonic() + t.timeout_s
-                while (left := deadline - time.monotonic()) > 0:
-                    try:
-                        m = q.get(timeout=left)
-                    except queue.Empty:
-                        break
-                    if getattr(m, "mission_type", _MISSION_TYPE) == _MISSION_TYPE:
-                        count = int(m.count)
-                        break
-                if count is not None:
+        for _ in range(t.retries + 1):
+            self.link.send(send)
+            deadline = time.monotonic() + t.timeout_s
+            while (left := deadline - time.monotonic()) > 0:
+                try:
+                    m = q.get(timeout=left)
+                except queue.Empty:
                     break
-            if count is None:
-                raise MissionError("mission download: the vehicle sent no MISSION_COUNT")
+                if getattr(m, "mission_type", _MISSION_TYPE) != _MISSION_TYPE:
+                    continue
+                value = accept(m)
+                if value is not None:
+                    return value
+        return None
+
+    def download(self) -> list[MissionItem]:
+        """The vehicle's mission, item 0 first; MissionError when it stops answering or refuses."""
+        ts, tc = self._target
+
+        def item_or_refusal(m: Any, seq: int) -> MissionItem | None:
+            if m.get_type() == "MISSION_ACK":
+                if m.type != mavlink.MAV_MISSION_ACCEPTED:
+                    name = MISSION_RESULT_NAMES.get(m.type, str(m.type))
+                    raise MissionError(f"mission download refused: {name}", int(m.type))
+                return None
+            return _decode_item(m) if int(m.seq) == seq else None
+
+        with self.link.subscription(["MISSION_COUNT"]) as q:
+            count = self._ask(
+                q, lambda mav: mav.mission_request_list_encode(ts, tc, _MISSION_TYPE), lambda m: int(m.count)
+            )
+        if count is None:
+            raise MissionError("mission download: the vehicle sent no MISSION_COUNT")
         items: list[MissionItem] = []
         with self.link.subscription(["MISSION_ITEM_INT", "MISSION_ACK"]) as q:
             for seq in range(count):
-                item = None
-                for _ in range(t.retries + 1):
-                    self.link.send(functools.partial(_encode_request, target=(ts, tc), seq=seq))
-                    deadline = time.monotonic() + t.timeout_s
-                    while (left := deadline - time.monotonic()) > 0:
-                        try:
-                            m = q.get(timeout=left)
-                        except queue.Empty:
-                            break
-                        if m.get_type() == "MISSION_ACK":
-                            if m.type != mavlink.MAV_MISSION_ACCEPTED:
-                                name = MISSION_RESULT_NAMES.get(m.type, str(m.type))
-                                raise MissionError(f"mission download refused: {name}", int(m.type))
-                            continue
-                        if int(m.seq) == seq and getattr(m, "mission_type", _MISSION_TYPE) == _MISSION_TYPE:
-                            item = _decode_item(m)
-                            break
-                    if item is not None:
-                        break
+                item = self._ask(
+                    q,
+                    functools.partial(_encode_request, target=(ts, tc), seq=seq),
+                    functools.partial(item_or_refusal, seq=seq),
+                )
                 if item is None:
                     raise MissionError(f"mission download: no item {seq} of {count}")
                 items.append(item)
