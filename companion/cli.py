@@ -13,15 +13,11 @@ from collections.abc import Callable, Sequence
 
 from companion import cli_demo, cli_plan
 from companion.daemon import cli as daemon_cli
-from companion.errors import InputError, NoPathError, SkelNavError
+from companion.errors import EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_NO_PATH, EXIT_OK, run_command
 from companion.learning import cli as learning_cli
 
 __all__ = ["main", "EXIT_OK", "EXIT_FAILURE", "EXIT_BAD_INPUT", "EXIT_NO_PATH"]
 
-EXIT_OK = 0
-EXIT_FAILURE = 1
-EXIT_BAD_INPUT = 2
-EXIT_NO_PATH = 3
 
 
 class _Parser(argparse.ArgumentParser):
@@ -59,17 +55,4 @@ def _join_negative_points(argv: Sequence[str]) -> list[str]:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(_join_negative_points(sys.argv[1:] if argv is None else list(argv)))
-    try:
-        return int(args.func(args))
-    except NoPathError as exc:
-        print(f"no path: {exc.reason}", file=sys.stderr)
-        return EXIT_NO_PATH
-    except InputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except SkelNavError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_FAILURE
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+    return run_command(args.func, args)

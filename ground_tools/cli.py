@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from companion.errors import InputError, SkelNavError
+from companion.errors import EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_OK, InputError, run_command
 from companion.maps.io import load_map
 from ground_tools import analyze, benchmark, demo, live, record
 from ground_tools.metrics import DEFINITIONS, navigation_metrics
@@ -41,9 +41,6 @@ __all__ = [
     "METRICS_SCHEMA",
 ]
 
-EXIT_OK = 0
-EXIT_FAILURE = 1
-EXIT_BAD_INPUT = 2
 #: ``schema`` of the ``metrics --json`` document (with ``version``).
 METRICS_SCHEMA = "skelnav.ground.metrics"
 
@@ -237,14 +234,4 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Parse ``argv`` (default ``sys.argv[1:]``), run the subcommand, return its exit code."""
     parser = build_parser()
     args = parser.parse_args(sys.argv[1:] if argv is None else list(argv))
-    try:
-        return int(args.func(args))
-    except (InputError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except SkelNavError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_FAILURE
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+    return run_command(args.func, args, bad_input=(InputError, ValueError))

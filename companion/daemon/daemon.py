@@ -33,7 +33,7 @@ from companion.bridge.session import open_session, zenoh_config
 from companion.bridge.telemetry import MapFrame, TelemetryBridge, mode_name
 from companion.daemon.config import CompanionConfig
 from companion.daemon.planning import MissionPlan, MissionShape, goal_cell, map_id, plan_mission, point_cell
-from companion.errors import InputError, NoPathError, SkelNavError
+from companion.errors import EXIT_INTERRUPTED, InputError, NoPathError, SkelNavError
 from companion.maps.grid import OccupancyGrid
 from companion.maps.io import load_map
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions
@@ -152,7 +152,7 @@ class Daemon:
             return self._serve(stop)
         except Cancelled as exc:
             log.warning("%s", exc)
-            return 130
+            return EXIT_INTERRUPTED
         finally:
             self._shutdown(stop)
 

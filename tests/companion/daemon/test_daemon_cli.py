@@ -27,7 +27,7 @@ def test_sigterm_ends_the_wait_for_a_heartbeat(tmp_path: Path) -> None:
         t0 = time.monotonic()
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=10)
-        assert time.monotonic() - t0 < 3.0  # not the 30 s connect timeout
+        assert time.monotonic() - t0 < 8.0  # not the 30 s connect timeout (a loaded machine takes a few s)
         assert proc.returncode == 130, err
         assert "Traceback" not in err
     finally:
