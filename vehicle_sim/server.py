@@ -1,12 +1,13 @@
 """The vehicle's MAVLink 2 endpoint: links, telemetry streams, commands, mission and parameter protocols.
 
-Threads: the transport's receive thread parses bytes into messages (per-link codec, under the link's lock),
-puts them on :attr:`MavlinkServer.inbox` and calls ``on_inbox`` (the simulation's wake-up). Everything else
-runs on the simulation thread: it drains the inbox at the start of each frame (:meth:`process_inbox`) and,
-woken by ``on_inbox``, between frames (:meth:`serve`: the replies go out within a millisecond, simulated
-time stands still); after each frame it sends events and streams (:meth:`tick`). So the vehicle and this
-server have a single writer and need no lock. Nothing inbound can raise out of a handler: a malformed or
-out-of-range message is answered with the right NACK and counted.
+Threads: the transport's receive thread parses bytes into domain messages (each link's
+:class:`~vehicle_sim.mavlink_codec.LinkCodec`, which locks its parser and packer), puts them on
+:attr:`MavlinkServer.inbox` and calls ``on_inbox`` (the simulation's wake-up). Everything else runs on the
+simulation thread: it drains the inbox at the start of each frame (:meth:`process_inbox`) and, woken by
+``on_inbox``, between frames (:meth:`serve`: the replies go out within a millisecond, simulated time stands
+still); after each frame it sends events and streams (:meth:`tick`). So the vehicle and this server have a
+single writer and need no lock. Nothing inbound can raise out of a handler: a malformed or out-of-range
+message is answered with the right NACK and counted.
 """
 
 from __future__ import annotations
