@@ -175,9 +175,9 @@ class RoadmapSearch:
         """Pure-Python A* over the CSR arcs weighted ``arc_len`` (inf: no arc); None when g is unreached."""
         assert self._xy is not None
         if self._lists is None:
-            self._lists = (self._indptr.tolist(), self._dst.tolist(), [])
-        indptr, nbr, _ = self._lists
-        wt = arc_len.tolist()
+            self._lists = (self._indptr.tolist(), self._dst.tolist(), self._arc_len.tolist())
+        indptr, nbr, lengths = self._lists
+        wt = lengths if arc_len is self._arc_len else arc_len.tolist()
         xy = self._xy
         h = np.hypot(xy[:, 0] - xy[g, 0], xy[:, 1] - xy[g, 1]).tolist()
         n = self.vertex_count
