@@ -81,6 +81,8 @@ class PlanConfig:
             raise InputError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
         if self.options.skelunet_model is not None and self.method != "skelunet":
             raise InputError(f"--model is for --method skelunet, not {self.method!r}")
+        if self.options.skelunet_device == "cuda" and self.method != "skelunet":
+            raise InputError(f"--device cuda is for --method skelunet, not {self.method!r}")
         for name, px, m in (("start", self.start_px, self.start_m), ("goal", self.goal_px, self.goal_m)):
             if (px is None) == (m is None):
                 raise InputError(f"give exactly one of --{name} X,Y and --{name}-m X,Y")

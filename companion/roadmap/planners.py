@@ -32,6 +32,7 @@ from companion.roadmap.grid_astar import grid_astar
 from companion.roadmap.maprm import DEFAULT_SAMPLES, build_maprm
 from companion.roadmap.smoothing import shortcut_smooth
 from companion.skeleton.classic import ZhangSuenSkeletonizer
+from companion.skeleton.inference import DEFAULT_DEVICE, DEVICES
 from companion.skeleton.skelunet import SkelUnetSkeletonizer
 
 __all__ = [
@@ -68,6 +69,14 @@ class PlannerOptions:
             "flag": "--model",
         },
     )
+    skelunet_device: str = field(
+        default=DEFAULT_DEVICE,
+        metadata={
+            "help": "skelunet: where the network runs (auto: CUDA if onnxruntime has it, else the CPU)",
+            "flag": "--device",
+            "choices": DEVICES,
+        },
+    )
     robot_radius_m: float = field(
         default=0.0,
         metadata={
@@ -94,6 +103,8 @@ class PlannerOptions:
             raise InputError(f"maprm samples must be at least 1, got {self.maprm_samples}")
         if self.smooth_clearance_px is not None and self.smooth_clearance_px < 0:
             raise InputError(f"smoothing clearance must be >= 0, got {self.smooth_clearance_px}")
+        if self.skelunet_device not in DEVICES:
+            raise InputError(f"device must be one of {', '.join(DEVICES)}, got {self.skelunet_device!r}")
         if self.skelunet_model is not None:
             object.__setattr__(self, "skelunet_model", Path(self.skelunet_model))  # a str works too
             if not self.skelunet_model.is_file():
@@ -221,7 +232,8 @@ class SkelUnetPlanner(_RoadmapPlanner):
 
     def _build(self, grid: OccupancyGrid) -> Roadmap:
         o = self.options
-        return build_roadmap(grid, SkelUnetSkeletonizer(o.skelunet_model), k=o.k, repair=o.repair)
+        skeletonizer = SkelUnetSkeletonizer(o.skelunet_model, device=o.skelunet_device)
+        return build_roadmap(grid, skeletonizer, k=o.k, repair=o.repair)
 
 
 class ZhangSuenPlanner(_RoadmapPlanner):

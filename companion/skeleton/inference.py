@@ -6,6 +6,11 @@ returns ``prob`` float32 (N, 1, h, w), the skeleton probability of the padded ma
 ``padding_for``). Its metadata names the architecture, so :class:`OnnxSkelUnet` can take a free mask
 of any size at 0.125 m/cell: it pads, computes the planes, runs, and crops back to the map's own size.
 Resampling maps of another resolution to 0.125 m/cell is the caller's job (``companion.maps.resample``).
+
+Devices: ``device="cpu"`` runs onnxruntime's CPU provider; ``"cuda"`` its CUDA provider (an InputError if
+this onnxruntime build has none); ``"auto"`` (the default, :data:`DEFAULT_DEVICE`) CUDA when
+``onnxruntime.get_available_providers()`` lists it, else the CPU. TensorRT is never picked automatically:
+it builds an engine for every new input shape, which costs more than the network on the first call.
 """
 
 from __future__ import annotations
@@ -21,10 +26,39 @@ from companion.errors import InputError, ModelError
 from companion.skeleton.arch import get_arch
 from companion.skeleton.features import model_input
 
-__all__ = ["OnnxSkelUnet", "load_runner", "read_model_meta"]
+__all__ = [
+    "DEFAULT_DEVICE",
+    "DEVICES",
+    "OnnxSkelUnet",
+    "load_runner",
+    "read_model_meta",
+    "select_providers",
+]
 
 INPUT_NAME = "map"
 OUTPUT_NAME = "prob"
+DEVICES = ("auto", "cpu", "cuda")
+DEFAULT_DEVICE = "auto"  # the one home of the default: PlannerOptions and the skeletonizer read it
+CPU_PROVIDER = "CPUExecutionProvider"
+CUDA_PROVIDER = "CUDAExecutionProvider"
+
+
+def select_providers(device: str, available: list[str] | tuple[str, ...]) -> tuple[str, list[str]]:
+    """(the device used, ``"cpu"`` or ``"cuda"``; onnxruntime providers in priority order) for ``device``.
+
+    ``available``: ``onnxruntime.get_available_providers()``. ``"cuda"`` without the CUDA provider is an
+    InputError naming what this onnxruntime build offers; ``"auto"`` takes CUDA when it is there."""
+    if device not in DEVICES:
+        raise InputError(f"device must be one of {', '.join(DEVICES)}, got {device!r}")
+    has_cuda = CUDA_PROVIDER in available
+    if device == "cuda" and not has_cuda:
+        raise InputError(
+            "device cuda: this onnxruntime has no CUDAExecutionProvider (available: "
+            f"{', '.join(available) or 'none'}); install onnxruntime-gpu or use --device cpu"
+        )
+    if device == "cpu" or not has_cuda:
+        return "cpu", [CPU_PROVIDER]
+    return "cuda", [CUDA_PROVIDER, CPU_PROVIDER]
 
 
 def read_model_meta(session: Any, path: Path) -> dict:
@@ -37,9 +71,11 @@ def read_model_meta(session: Any, path: Path) -> dict:
         raise ModelError(f"{path}: bad SkelUnet metadata: {exc}") from exc
 
 
-def _session(path: Path, threads: int) -> Any:
+def _session(path: Path, threads: int, device: str) -> tuple[Any, str]:
+    """(an onnxruntime session for ``path``, the device it runs on)."""
     import onnxruntime as ort  # imported on first use: a process that never runs the model skips it
 
+    used, providers = select_providers(device, ort.get_available_providers())
     if not path.is_file():
         raise ModelError(f"model file not found: {path}")
     opts = ort.SessionOptions()
@@ -50,21 +86,30 @@ def _session(path: Path, threads: int) -> Any:
     opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
     opts.log_severity_level = 3
     try:
-        return ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+        session = ort.InferenceSession(str(path), opts, providers=providers)
     except Exception as exc:  # onnxruntime raises its own untyped errors for corrupt graphs
         raise ModelError(
             f"cannot load model {path}: {type(exc).__name__}: {str(exc).splitlines()[0][:200]}"
         ) from exc
+    if used == "cuda" and CUDA_PROVIDER not in session.get_providers():
+        # The provider is listed but did not start (no driver, missing CUDA libraries): onnxruntime
+        # falls back to the CPU with a warning. Asked for explicitly, that is an error; auto takes the CPU.
+        if device == "cuda":
+            raise InputError("device cuda: onnxruntime's CUDA provider failed to start (see its log)")
+        used = "cpu"
+    return session, used
 
 
 class OnnxSkelUnet:
-    """A loaded SkelUnet graph. ``threads``: onnxruntime intra-op threads (1 is fastest at 64²)."""
+    """A loaded SkelUnet graph. ``threads``: onnxruntime intra-op CPU threads (1 is fastest at 64²);
+    ``device``: ``"auto"``, ``"cpu"`` or ``"cuda"`` (see the module docstring); ``self.device`` is the
+    one used."""
 
-    def __init__(self, path: Path, *, threads: int = 1) -> None:
+    def __init__(self, path: Path, *, threads: int = 1, device: str = DEFAULT_DEVICE) -> None:
         if threads < 1:
             raise InputError(f"threads must be >= 1, got {threads}")
         self.path = Path(path)
-        self.session = _session(self.path, threads)
+        self.session, self.device = _session(self.path, threads, device)
         self.meta = read_model_meta(self.session, self.path)
         try:
             self.arch = get_arch(self.meta["arch"])
@@ -100,13 +145,15 @@ class OnnxSkelUnet:
 
 
 @lru_cache(maxsize=4)
-def _cached_runner(path: str, mtime_ns: int, threads: int) -> OnnxSkelUnet:
-    return OnnxSkelUnet(Path(path), threads=threads)
+def _cached_runner(path: str, mtime_ns: int, threads: int, device: str) -> OnnxSkelUnet:
+    return OnnxSkelUnet(Path(path), threads=threads, device=device)
 
 
-def load_runner(path: Path, *, threads: int = 1) -> OnnxSkelUnet:
+def load_runner(path: Path, *, threads: int = 1, device: str = DEFAULT_DEVICE) -> OnnxSkelUnet:
     """An :class:`OnnxSkelUnet` for ``path``, shared between callers (reloaded if the file changes)."""
+    if device not in DEVICES:
+        raise InputError(f"device must be one of {', '.join(DEVICES)}, got {device!r}")
     p = Path(path).resolve()
     if not p.is_file():
         raise ModelError(f"model file not found: {p}")
-    return _cached_runner(str(p), p.stat().st_mtime_ns, threads)
+    return _cached_runner(str(p), p.stat().st_mtime_ns, threads, device)

@@ -19,7 +19,7 @@ from companion.maps.regions import SKELETON_CONNECTIVITY, free_regions
 from companion.skeleton.base import check_free_mask, register_skeletonizer
 from companion.skeleton.classic import zhang_suen
 from companion.skeleton.features import wall_distance_cells
-from companion.skeleton.inference import load_runner
+from companion.skeleton.inference import DEFAULT_DEVICE, load_runner
 from companion.skeleton.join import join_fragments
 
 __all__ = [
@@ -52,7 +52,8 @@ class SkelUnetSkeletonizer:
     Free regions with a cell farther than ``max_wall_distance_cells`` (chessboard) from every wall are
     outside the network's training range and get the Zhang-Suen skeleton (``"model"``: the range the
     model's export records, none if it records none; ``None``: never); the last call's count of such
-    regions is ``fallback_regions``.
+    regions is ``fallback_regions``. ``device``: where the network runs (``"auto"``: CUDA if
+    onnxruntime has it, else the CPU; ``"cpu"``; ``"cuda"``, an InputError without it).
     """
 
     name = "skelunet"
@@ -65,13 +66,16 @@ class SkelUnetSkeletonizer:
         threshold: float = DEFAULT_THRESHOLD,
         join: bool = True,
         max_wall_distance_cells: int | str | None = RANGE_FROM_MODEL,
+        device: str = DEFAULT_DEVICE,
     ) -> None:
         if not 0.0 < threshold < 1.0:
             raise InputError(f"threshold must lie in (0, 1), got {threshold}")
         self.threshold = float(threshold)
         self.join = bool(join)
         self.fallback_regions = 0
-        self.runner = load_runner(DEFAULT_MODEL_PATH if model_path is None else Path(model_path))
+        self.runner = load_runner(
+            DEFAULT_MODEL_PATH if model_path is None else Path(model_path), device=device
+        )
         if max_wall_distance_cells == RANGE_FROM_MODEL:
             recorded = self.runner.meta.get("max_wall_distance_cells")
             max_wall_distance_cells = None if recorded is None else int(recorded)

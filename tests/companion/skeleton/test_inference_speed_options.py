@@ -1,0 +1,109 @@
+"""Device selection of the onnxruntime runner (CPU-only machine: auto → CPU, cuda → a clear error)."""
+
+import cv2
+import numpy as np
+import onnxruntime as ort
+import pytest
+
+from companion.cli import main
+from companion.errors import InputError
+from companion.maps.dungeon import generate_dungeons
+from companion.roadmap.planners import PlannerOptions, make_planner
+from companion.skeleton.inference import (
+    CPU_PROVIDER,
+    CUDA_PROVIDER,
+    DEFAULT_DEVICE,
+    DEVICES,
+    OnnxSkelUnet,
+    load_runner,
+    select_providers,
+)
+from companion.skeleton.skelunet import DEFAULT_MODEL_PATH, SkelUnetSkeletonizer
+
+HAS_CUDA = CUDA_PROVIDER in ort.get_available_providers()
+needs_no_cuda = pytest.mark.skipif(HAS_CUDA, reason="this onnxruntime has the CUDA provider")
+
+
+def test_select_providers_rules():
+    cpu_only = [CPU_PROVIDER]
+    with_cuda = ["TensorrtExecutionProvider", CUDA_PROVIDER, CPU_PROVIDER]
+    assert select_providers("auto", cpu_only) == ("cpu", [CPU_PROVIDER])
+    assert select_providers("cpu", with_cuda) == ("cpu", [CPU_PROVIDER])
+    assert select_providers("auto", with_cuda) == ("cuda", [CUDA_PROVIDER, CPU_PROVIDER])
+    assert select_providers("cuda", with_cuda) == ("cuda", [CUDA_PROVIDER, CPU_PROVIDER])
+    with pytest.raises(InputError, match="no CUDAExecutionProvider.*CPUExecutionProvider"):
+        select_providers("cuda", cpu_only)
+    with pytest.raises(InputError, match="device must be one of"):
+        select_providers("gpu", with_cuda)
+    assert DEFAULT_DEVICE == "auto" and set(DEVICES) == {"auto", "cpu", "cuda"}
+
+
+@needs_no_cuda
+def test_runner_auto_is_cpu_here_and_cuda_is_refused():
+    runner = OnnxSkelUnet(DEFAULT_MODEL_PATH)
+    assert runner.device == "cpu"
+    assert runner.session.get_providers() == [CPU_PROVIDER]
+    with pytest.raises(InputError, match="device cuda"):
+        OnnxSkelUnet(DEFAULT_MODEL_PATH, device="cuda")
+    with pytest.raises(InputError, match="device cuda"):
+        SkelUnetSkeletonizer(device="cuda")
+    with pytest.raises(InputError, match="device must be one of"):
+        load_runner(DEFAULT_MODEL_PATH, device="tpu")
+
+
+def test_cpu_and_auto_give_the_same_skeleton_here():
+    maps, _ = generate_dungeons(3, seed=11)
+    for m in maps:
+        free = m == 0
+        a = SkelUnetSkeletonizer(device="cpu").skeletonize(free)
+        b = SkelUnetSkeletonizer(device="auto").skeletonize(free)
+        if not HAS_CUDA:
+            assert np.array_equal(a, b)
+        assert a.any() and not (a & ~free).any()
+
+
+def test_planner_options_device():
+    assert PlannerOptions().skelunet_device == DEFAULT_DEVICE
+    with pytest.raises(InputError, match="device must be one of"):
+        PlannerOptions(skelunet_device="gpu")
+    planner = make_planner("skelunet", PlannerOptions(skelunet_device="cpu"))
+    assert planner.options.skelunet_device == "cpu"
+
+
+@pytest.fixture()
+def room_png(tmp_path):
+    room = np.ones((32, 48), np.uint8)
+    room[2:14, 2:20] = 0
+    room[8:11, 20:30] = 0
+    room[2:20, 30:46] = 0
+    path = tmp_path / "room.png"
+    cv2.imwrite(str(path), room * 255)
+    return path
+
+
+def _plan(room_png, capsys, *extra):
+    argv = ["plan", "--map", str(room_png), "--start", "5,5", "--goal", "40,15", "--json", *extra]
+    code = main(argv)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_plan_device_cpu_runs(room_png, capsys):
+    code, out, _ = _plan(room_png, capsys, "--method", "skelunet", "--device", "cpu")
+    assert code == 0 and '"status": "ok"' in out
+
+
+@needs_no_cuda
+def test_plan_device_cuda_unavailable_is_exit_2(room_png, capsys):
+    code, _, err = _plan(room_png, capsys, "--method", "skelunet", "--device", "cuda")
+    assert code == 2
+    assert "CUDAExecutionProvider" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_plan_device_bad_choice_and_wrong_method(room_png, capsys):
+    with pytest.raises(SystemExit) as exc:  # argparse's own refusal of a choice: exit 2
+        _plan(room_png, capsys, "--method", "skelunet", "--device", "gpu")
+    assert exc.value.code == 2 and "invalid choice" in capsys.readouterr().err
+    code, _, err = _plan(room_png, capsys, "--method", "astar", "--device", "cuda")
+    assert code == 2 and "--device cuda is for --method skelunet" in err
