@@ -1,14 +1,17 @@
 """Two vehicles, two companions, one ground: every process a Zenoh client of one router on 127.0.0.1.
 
 Two ``vehicle_sim`` (system ids 1 and 2, homes 200 m apart) at ``--speedup 10``, two ``python -m companion
-run --once`` with their own vehicle ids, start cells and goals on the bundled map, a Zenoh router session
+run`` with their own vehicle ids, start cells and goals on the bundled map, a Zenoh router session
 (mode ``router``) on a free port, and a ground subscriber on ``skelnav/**``: each vehicle flies its own
-mission to the end, and each one's data arrives under its own keys only.
+mission to the end, and each one's data arrives under its own keys only. The daemons serve on after their
+missions (no ``--once``), so that both still answer a late ``get`` however their start-ups interleave, and are
+stopped with SIGTERM.
 """
 
 from __future__ import annotations
 
 import math
+import signal
 from pathlib import Path
 from typing import Any
 
@@ -61,10 +64,10 @@ def test_two_vehicles_through_one_router_keep_to_their_own_keys(tmp_path: Path) 
                 mission={"goal_px": list(v["goal_px"])},
                 placement={"home_px": list(v["home_px"]), "heading_deg": 0.0},
             )
-            daemons.append(DaemonProcess("run", "--config", str(cfg), "--once"))
+            daemons.append(DaemonProcess("run", "--config", str(cfg)))
         for vid in fleet:
-            ground.wait_event(vid, "takeoff", 60.0)
-        # a ground tool joining in flight gets both maps and plans through the router
+            ground.wait_event(vid, "mission_done", 90.0)
+        # a ground tool joining late gets both maps and plans through the router
         for what in ("map", "plan"):
             replies = ground.get(f"skelnav/*/{what}")
             assert sorted(k for k, _ in replies if k.split("/")[1] in fleet) == sorted(
@@ -72,7 +75,10 @@ def test_two_vehicles_through_one_router_keep_to_their_own_keys(tmp_path: Path) 
             ), what
             assert all(body["vehicle_id"] == k.split("/")[1] for k, body in replies)
         for d in daemons:
-            assert d.wait(120.0) == 0, d.stderr
+            d.send_signal(signal.SIGTERM)
+        for d in daemons:
+            assert d.wait(30.0) == 0, d.stderr
+            assert "Traceback" not in d.stderr
         samples = ground.snapshot()
         for vid, v in fleet.items():
             mine = [s for s in samples if s.key.startswith(f"skelnav/{vid}/")]
