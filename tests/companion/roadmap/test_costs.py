@@ -176,3 +176,40 @@ def test_smoothing_and_simplification_keep_the_raw_path_clearance(weight):
                 assert float(path_clearance_px(field, smoothed).min()) >= min(raw, 2.0) - 1e-9
             checked += 1
     assert checked >= 60
+
+
+def _two_doors() -> np.ndarray:
+    """A wall across a 64×64 room (rows 30-33) with a 3-cell door at columns 20-22 and a 15-cell door at
+    columns 40-54: obstacle = 1, with a border wall."""
+    obstacle = np.zeros((64, 64), np.uint8)
+    obstacle[[0, -1], :] = 1
+    obstacle[:, [0, -1]] = 1
+    obstacle[30:34, :] = 1
+    obstacle[30:34, 20:23] = 0
+    obstacle[30:34, 40:55] = 0
+    return obstacle
+
+
+def test_plan_cli_clearance_weight_takes_the_wide_door(tmp_path, capsys):
+    import json
+
+    import cv2
+
+    from companion.cli import main
+
+    path = tmp_path / "doors.png"
+    cv2.imwrite(str(path), _two_doors() * 255)
+    doors = {}
+    for w in ("0", "50"):
+        argv = ["plan", "--map", str(path), "--method", "zhang-suen", "--start", "12,10", "--goal", "12,54"]
+        assert main([*argv, "--clearance-weight", w, "--json"]) == 0
+        rep = json.loads(capsys.readouterr().out)
+        crossing = [x for x, y in rep["path_px"] if 30 <= y <= 33]
+        doors[w] = (min(crossing), max(crossing), rep["length_m"]) if crossing else None
+    assert doors["0"] is not None and doors["50"] is not None
+    assert 20 <= doors["0"][0] and doors["0"][1] <= 22  # the short way, through the narrow door
+    assert 40 <= doors["50"][0] and doors["50"][1] <= 54  # the wide door, a longer path
+    assert doors["50"][2] > doors["0"][2]
+    assert main([*argv, "--clearance-weight", "-1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--clearance-weight" in err[0]
