@@ -114,6 +114,7 @@ def run_plan(cfg: PlanConfig) -> tuple[dict, PlanResult | None, int]:
     planner = make_planner(cfg.method, cfg.options)
     timings = {"load": t_load, **planner.prepare(grid, roadmap_file=cfg.roadmap_file)}
     report: dict = {"method": cfg.method, "start_px": [start[1], start[0]], "goal_px": [goal[1], goal[0]]}
+    report["robot_radius_m"] = cfg.options.robot_radius_m
     roadmap = planner.roadmap
     report["vertices"] = roadmap.vertex_count if roadmap is not None else 0
     report["edges"] = roadmap.edge_count if roadmap is not None else 0

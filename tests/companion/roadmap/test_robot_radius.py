@@ -215,7 +215,7 @@ def test_plan_cli_radius_and_refusal(tmp_path: Path, capsys) -> None:
     assert main([*base, "--robot-radius-m", "0.3"]) == 3
     out = capsys.readouterr()
     rep = json.loads(out.out)
-    assert rep["status"] == "no_path" and _WIDTH_RE.match(rep["reason"])
+    assert rep["status"] == "no_path" and _WIDTH_RE.match(rep["reason"]) and rep["robot_radius_m"] == 0.3
     assert out.err.startswith("no path: no path for a 0.3 m robot: the passage at")
     assert main([*base, "--robot-radius-m", "-1"]) == 2
 
