@@ -255,13 +255,11 @@ class RoadmapSearch:
     def path(self, s: int, g: int, *, clearance_weight: float = 0.0) -> SearchResult:
         """The chain minimising J_W (module docstring) from vertex s to vertex g; NoPathError when none.
 
-        With W = 0 the shortest chain; its clearance is then only computed when the edge clearances are
-        already known (else reported as NaN)."""
+        With W = 0 the shortest chain, whose clearance is not computed (NaN in the result)."""
         w = check_clearance_weight(clearance_weight)
         chain, length = self.shortest(s, g)
         if w == 0.0 or s == g:
-            mu = self._chain_clearance(chain) if self._arc_clear is not None else math.nan
-            return SearchResult(chain, length, mu, 1)
+            return SearchResult(chain, length, math.nan if s != g else math.inf, 1)
         arc_clear, levels = self._clearances()
         mu = self._chain_clearance(chain)
         best = SearchResult(chain, length, mu, 1)
