@@ -11,7 +11,7 @@ import pytest
 from companion.daemon.config import PlannerConfig
 from companion.errors import InputError, NoPathError
 from companion.maps.regions import sample_queries
-from companion.roadmap.collision import touched_cells
+from companion.roadmap.collision import segments_min, touched_cells
 from companion.roadmap.costs import check_clearance_weight, edge_clearance_px, path_cost
 from companion.roadmap.planners import PlannerOptions, make_planner
 from companion.roadmap.search import RoadmapSearch
@@ -51,6 +51,28 @@ def test_edge_clearance_is_the_least_distance_over_touched_cells():
         cells = touched_cells(xy[rm.edges[e, 0]][None], xy[rm.edges[e, 1]][None])[0]
         assert clear[e] == field[cells[:, 0], cells[:, 1]].min()
     assert clear.min() >= 1.0  # edges touch free cells only
+
+
+def test_edge_clearance_equals_the_whole_map_transform_bit_for_bit():
+    """The KD-tree over boundary cells gives the distance transform's values exactly, on every map, also
+    for segments that touch obstacles or leave the map (clearance 0) and on a map without obstacles."""
+    rng = np.random.default_rng(3)
+    for _, rm in roadmaps():
+        field = clearance_field_px(rm.grid.free)
+        h, w = rm.grid.shape
+        pts = np.concatenate(
+            [rm.vertices_rc, np.stack([rng.integers(-2, h + 2, 200), rng.integers(-2, w + 2, 200)], 1)]
+        )
+        edges = np.concatenate([rm.edges, rng.integers(0, len(pts), (300, 2))])
+        xy = pts[:, ::-1]
+        ref = segments_min(field, xy[edges[:, 0]], xy[edges[:, 1]], outside=0.0)
+        assert np.array_equal(edge_clearance_px(rm.grid.free, pts, edges), ref)
+    open_map = np.ones((9, 12), dtype=bool)
+    edges = np.array([[0, 1], [1, 2]])
+    pts = np.array([[1, 1], [7, 10], [4, 4]])
+    xy = pts[:, ::-1]
+    ref = segments_min(clearance_field_px(open_map), xy[edges[:, 0]], xy[edges[:, 1]], outside=0.0)
+    assert np.array_equal(edge_clearance_px(open_map, pts, edges), ref)
 
 
 def test_weighted_sum_is_not_monotone_but_the_bottleneck_form_is():
