@@ -322,7 +322,7 @@ def _plan_map(map_path: Path, queries: list[Query]) -> list[tuple[dict[str, Any]
         except SkelNavError as exc:
             build_err = f"build failed: {exc}"
         build_ms = (time.perf_counter() - t) * 1e3
-        rm = planner.roadmap
+        rm = planner.roadmap if build_err is None else None  # not a previous map's
         for q in queries:
             (sr, sc), (gr, gc) = q.start_rc, q.goal_rc
             row: dict[str, Any] = {
