@@ -47,7 +47,6 @@ __all__ = [
     "local_port",
     "unique_id",
     "start_sim",
-    "packets_in",
     "wait_until",
 ]
 
@@ -217,14 +216,6 @@ class UdpRelay:
 def start_sim(*args: str) -> SimProcess:
     """``python -m vehicle_sim ARGS`` (stop it with ``.stop()`` in a ``finally``)."""
     return SimProcess(list(args))
-
-
-def packets_in(sim_stderr: str) -> int:
-    """The ``packets in N`` of a stopped simulator's summary line."""
-    for line in sim_stderr.splitlines():
-        if "packets in " in line:
-            return int(line.split("packets in ", 1)[1].split(",", 1)[0])
-    raise AssertionError(f"no summary line in the simulator's stderr: {sim_stderr!r}")
 
 
 class DaemonProcess:

@@ -9,7 +9,9 @@ datagrams with a seeded RNG or cuts the link for a while.
 from __future__ import annotations
 
 import math
+import select
 import signal
+import socket
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -26,7 +28,6 @@ from tests.companion.daemon.support import (
     UdpRelay,
     ZenohCollector,
     local_port,
-    packets_in,
     start_sim,
     unique_id,
     vehicle_config,
@@ -254,30 +255,58 @@ BAD_INPUT: dict[str, tuple[dict[str, Any], list[str], str]] = {
 }
 
 
+def _vehicle_port() -> socket.socket:
+    """A UDP socket where the vehicle would be: a daemon that opened its link (``udpout`` to here) sends its
+    first HEARTBEAT at once."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", local_port()))
+    return sock
+
+
+def _config_for(case: str, tmp: Path, port: int) -> Path:
+    kw = dict(BAD_INPUT[case][0]) if case in BAD_INPUT else {}
+    if "map_file" in kw:
+        kw["map_file"] = kw["map_file"](tmp)
+    url = kw.pop("url", f"udpout:127.0.0.1:{port}")
+    return write_config(tmp / "c.toml", url=str(url), **kw)
+
+
 @pytest.mark.parametrize("case", list(BAD_INPUT))
 def test_bad_input_exits_2_before_touching_the_vehicle(case: str, tmp_path: Path) -> None:
-    kw, args, needle = BAD_INPUT[case]
-    vport = local_port()
-    sim = start_sim("--mavlink", f"udpin:127.0.0.1:{vport}", "--speedup", SPEEDUP)
+    _, args, needle = BAD_INPUT[case]
+    sock = _vehicle_port()
     d = None
     try:
-        cfg_kw = dict(kw)
-        if "map_file" in cfg_kw:
-            cfg_kw["map_file"] = cfg_kw["map_file"](tmp_path)  # type: ignore[operator]
-        url = cfg_kw.pop("url", f"udpout:127.0.0.1:{vport}")  # a daemon that opened it would send at once
-        cfg = write_config(tmp_path / "c.toml", url=str(url), **cfg_kw)  # type: ignore[arg-type]
+        cfg = _config_for(case, tmp_path, sock.getsockname()[1])
         d = DaemonProcess("run", "--config", str(cfg), "--once", *args)
         rc = d.wait(60.0)
         assert rc == 2, d.stderr
         assert len(d.lines) == 1 and d.lines[0].startswith("error: "), d.lines
         assert needle in d.lines[0]
         assert "Traceback" not in d.stderr
-        time.sleep(0.3)  # what the daemon might have sent is in the simulator's socket by now
+        ready, _, _ = select.select([sock], [], [], 0.3)
+        assert not ready, "the companion sent something to the vehicle"
     finally:
         if d is not None:
             d.stop()
-        summary = sim.stop()
-    assert packets_in(summary) == 0, summary
+        sock.close()
+
+
+def test_good_input_does_reach_the_vehicle_port(tmp_path: Path) -> None:
+    """The control of the test above: the same set-up with a good config does send to the vehicle."""
+    sock = _vehicle_port()
+    d = None
+    try:
+        cfg = _config_for("good", tmp_path, sock.getsockname()[1])
+        d = DaemonProcess("run", "--config", str(cfg), "--once")
+        ready, _, _ = select.select([sock], [], [], 30.0)
+        assert ready, d.stderr
+        data = sock.recv(65535)
+        assert data[:1] == b"\xfd"  # a MAVLink 2 packet (its HEARTBEAT)
+    finally:
+        if d is not None:
+            d.stop()
+        sock.close()
 
 
 # -- signals in flight ------------------------------------------------------------------------------------
