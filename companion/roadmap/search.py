@@ -48,6 +48,7 @@ _MIN_STEP_PX = 0.5  # below this free radius the disc walk gives up (the exact t
 # Up to this many vertices a pure-Python A* (Euclidean heuristic) beats the compiled Dijkstra's call
 # overhead (measured: 0.017 vs 0.026 ms at about 100 vertices, 0.11 vs 0.046 ms at about 800).
 PYTHON_MAX_VERTICES = 200
+_LEVEL_CACHE = 16  # clearance levels whose subgraphs are kept
 
 
 def reach_field_px(free: np.ndarray) -> np.ndarray:
@@ -153,6 +154,8 @@ class RoadmapSearch:
         self._edge_clearance = edge_clearance
         self._xy = None if vertices_xy is None else np.asarray(vertices_xy, dtype=np.float64).reshape(n, 2)
         self._lists: tuple[list[int], list[int], list[float]] | None = None
+        self._small = self._xy is not None and n <= PYTHON_MAX_VERTICES
+        self._level_cache: dict[float | None, tuple[csr_matrix | None, list[float] | None]] = {}
         self._arc_clear: np.ndarray | None = None
         self._levels: np.ndarray | None = None
 
@@ -171,13 +174,10 @@ class RoadmapSearch:
         """The clearance of every arc, float (2E,) cells, in CSR order; computed on the first call."""
         return self._clearances()[0]
 
-    def _astar(self, s: int, g: int, arc_len: np.ndarray) -> tuple[list[int], float] | None:
-        """Pure-Python A* over the CSR arcs weighted ``arc_len`` (inf: no arc); None when g is unreached."""
-        assert self._xy is not None
-        if self._lists is None:
-            self._lists = (self._indptr.tolist(), self._dst.tolist(), self._arc_len.tolist())
-        indptr, nbr, lengths = self._lists
-        wt = lengths if arc_len is self._arc_len else arc_len.tolist()
+    def _astar(self, s: int, g: int, wt: list[float]) -> tuple[list[int], float] | None:
+        """Pure-Python A* over the CSR arcs weighted ``wt`` (inf: no arc); None when g is unreached."""
+        assert self._xy is not None and self._lists is not None
+        indptr, nbr, _ = self._lists
         xy = self._xy
         h = np.hypot(xy[:, 0] - xy[g, 0], xy[:, 1] - xy[g, 1]).tolist()
         n = self.vertex_count
@@ -207,13 +207,41 @@ class RoadmapSearch:
                     push(heap, (nc + h[u], u))
         return None
 
-    def _search(self, s: int, g: int, arc_len: np.ndarray | None) -> tuple[list[int], float] | None:
-        """The shortest chain on arcs weighted ``arc_len`` (None: the lengths); None when unreached."""
-        if self._xy is not None and self.vertex_count <= PYTHON_MAX_VERTICES:
-            return self._astar(s, g, self._arc_len if arc_len is None else arc_len)
-        if arc_len is None:
-            return self._shortest(s, g, self._graph)
-        return self._shortest(s, g, csr_matrix((arc_len, self._dst, self._indptr), shape=self._graph.shape))
+    def _level(self, t: float | None) -> tuple[csr_matrix | None, list[float] | None]:
+        """The graph without the arcs of clearance < ``t`` (None: all arcs): a CSR matrix for the compiled
+        search, or the arc weights as a list (inf: removed) for the small-graph A*. Cached per level (the
+        same few levels recur from query to query)."""
+        hit = self._level_cache.get(t)
+        if hit is not None:
+            return hit
+        if t is None:
+            data = self._arc_len
+        else:
+            arc_clear, _ = self._clearances()
+            data = np.where(arc_clear >= t, self._arc_len, np.inf)
+        if self._small:
+            if self._lists is None:
+                self._lists = (self._indptr.tolist(), self._dst.tolist(), [])
+            hit = (None, data.tolist())
+        else:
+            hit = (
+                self._graph
+                if t is None
+                else csr_matrix((data, self._dst, self._indptr), shape=self._graph.shape),
+                None,
+            )
+        if len(self._level_cache) >= _LEVEL_CACHE:
+            self._level_cache.pop(next(k for k in self._level_cache if k is not None))
+        self._level_cache[t] = hit
+        return hit
+
+    def _search(self, s: int, g: int, t: float | None) -> tuple[list[int], float] | None:
+        """The shortest chain on the arcs of clearance ≥ ``t`` (None: all); None when g is unreached."""
+        graph, weights = self._level(t)
+        if graph is None:
+            assert weights is not None
+            return self._astar(s, g, weights)
+        return self._shortest(s, g, graph)
 
     def _shortest(self, s: int, g: int, graph: csr_matrix) -> tuple[list[int], float] | None:
         dist, pred = dijkstra(graph, directed=True, indices=s, return_predecessors=True)
@@ -243,11 +271,8 @@ class RoadmapSearch:
         given) and its length in cells; NoPathError when they are not joined."""
         if s == g:
             return [s], 0.0
-        data = None
-        if min_clearance_px is not None:
-            arc_clear, _ = self._clearances()
-            data = np.where(arc_clear >= min_clearance_px, self._arc_len, np.inf)
-        found = self._search(s, g, data)
+        t = None if min_clearance_px is None else float(min_clearance_px)
+        found = self._search(s, g, t)
         if found is None:
             raise NoPathError(NO_PATH_REASON)
         return found
@@ -260,7 +285,7 @@ class RoadmapSearch:
         chain, length = self.shortest(s, g)
         if w == 0.0 or s == g:
             return SearchResult(chain, length, math.nan if s != g else math.inf, 1)
-        arc_clear, levels = self._clearances()
+        _, levels = self._clearances()
         mu = self._chain_clearance(chain)
         best = SearchResult(chain, length, mu, 1)
         best_j = path_cost(length, mu, w)
@@ -271,8 +296,7 @@ class RoadmapSearch:
             if i >= levels.size or length * floor >= best_j:
                 break
             t = float(levels[i])
-            data = np.where(arc_clear >= t, self._arc_len, np.inf)
-            found = self._search(s, g, data)
+            found = self._search(s, g, t)
             searches += 1
             if found is None:
                 break
