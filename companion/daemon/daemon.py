@@ -105,6 +105,7 @@ class Daemon:
         self._bridge: TelemetryBridge | None = None
         self._clearance: np.ndarray | None = None
         self._reached_from: int | None = None  # MISSION_ITEM_REACHED count when the flight's mission began
+        self._goal_failure = 3  # exit code of the last goal not flown: 3 refused (no path), 1 upload failed
         self._cgrid: OccupancyGrid | None = None
         self.planner_radius_m = cfg.planner.radius_m()
         self.timings_ms: dict[str, float] = {}
@@ -165,7 +166,7 @@ class Daemon:
                 continue
             if not self._accept_goal(g, in_flight=False):
                 if self.once:
-                    return 3
+                    return self._goal_failure
                 continue
             code = self._fly(stop)
             if code is not None:
@@ -288,6 +289,7 @@ class Daemon:
         except (InputError, NoPathError) as exc:
             reason = exc.reason if isinstance(exc, NoPathError) else str(exc)
             self._event("goal_refused", f"goal {goal.describe()} refused: {reason}", goal=goal_d)
+            self._goal_failure = 3
             return False
         self._event(
             "goal_accepted", f"goal {goal.describe()} (cell {g[1]},{g[0]}): {plan.summary()}", goal=goal_d
@@ -300,6 +302,7 @@ class Daemon:
             client.verify(plan.items)
         except (MissionError, LinkError) as exc:
             self._event("upload_failed", f"mission upload failed: {exc}", goal=goal_d)
+            self._goal_failure = 1  # a vehicle or link fault, not a goal without a path
             return False
         plan.timings_ms["upload"] = (time.perf_counter() - t0) * 1e3
         self.plan, self.mission = plan, plan.items

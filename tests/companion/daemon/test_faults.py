@@ -218,6 +218,19 @@ def test_link_lost_past_the_vehicle_failsafe_ends_in_a_fault(tmp_path: Path) -> 
         f.close()
 
 
+def test_upload_cut_before_take_off_exits_1_without_arming(flight: Flight) -> None:
+    """The link dies in the middle of the first upload: a link fault (exit 1, ``upload_failed``), not "no
+    path" (exit 3, regression), and the vehicle is never armed."""
+    flight.relay.pause_when = lambda m: m.get_type() == "MISSION_ITEM_INT" and m.seq >= 4
+    d = flight.daemon("--once")
+    rc = d.wait(60.0)
+    failed = flight.wait_event("upload_failed", 5.0)
+    assert "no answer from the vehicle" in failed["message"]
+    assert rc == 1, d.stderr
+    assert "Traceback" not in d.stderr
+    assert not flight.relay.sent("COMMAND_LONG", cond=lambda m: m.command == 400)  # no ARM tried
+
+
 def test_restart_in_flight_resumes_without_upload_or_arming(flight: Flight) -> None:
     first = flight.daemon("--once")
     flight.wait_event("takeoff", 60.0)
