@@ -112,6 +112,11 @@ class BenchmarkConfig:
     fly_alt_m: float = field(default=2.0, metadata={"help": "--fly: flight altitude above home, m"})
     fly_speed_m_s: float = field(default=1.0, metadata={"help": "--fly: cruise ground speed, m/s"})
     flight_timeout_s: float = field(default=60.0, metadata={"help": "--fly: wall-clock limit per flight"})
+    fly_all_streams: bool = field(
+        default=False,
+        metadata={"help": "--fly: keep every telemetry stream at the simulator's default rates (by default "
+                  "the streams a flight does not read are turned off)"},
+    )  # fmt: skip
     fly_limit: int | None = field(
         default=None, metadata={"help": "--fly: fly at most this many maps (the first ones)"}
     )

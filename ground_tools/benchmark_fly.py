@@ -37,7 +37,7 @@ from companion.errors import SkelNavError
 from companion.maps.grid import OccupancyGrid
 from companion.maps.io import load_map
 from companion.mavlink.geodesy import MapAnchor
-from companion.mavlink.link import MavLink
+from companion.mavlink.link import MavLink, mavlink
 from companion.mavlink.mission_client import MissionClient
 from companion.mavlink.vehicle import GUIDED, Vehicle
 from companion.roadmap.graph import Roadmap
@@ -56,6 +56,13 @@ FLIGHT_COLUMNS = (
     "flown", "fly_reason", "n_waypoints", "flight_time_s", "airborne_time_s", "fly_wall_s", "speedup",
     "n_fixes", "collisions", "collision_events", "near_collisions", "endpoint_collisions",
     "planned_collisions", "min_clearance_m", "tracking_rms_m", "tracking_max_m", "goal_error_m",
+)  # fmt: skip
+#: Streams a flight does not read, turned off (the flight needs HEARTBEAT, GLOBAL_POSITION_INT,
+#: MISSION_CURRENT, MISSION_ITEM_REACHED and HOME_POSITION).
+_UNUSED_STREAMS = tuple(
+    getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
+    for name in ("LOCAL_POSITION_NED", "ATTITUDE", "GPS_RAW_INT", "VFR_HUD", "EXTENDED_SYS_STATE",
+                 "SYS_STATUS", "BATTERY_STATUS")
 )  # fmt: skip
 _CONNECT_TIMEOUT_S = 60.0  # a simulator's start on a loaded machine (imports, first heartbeat)
 _START_TRIES = 2
@@ -100,8 +107,9 @@ def _free_udp_port() -> int:
 class _Sim:
     """One simulator subprocess and the companion's link to it; GLOBAL_POSITION_INT recorded on demand."""
 
-    def __init__(self, speedup: float, log_path: Path) -> None:
+    def __init__(self, speedup: float, log_path: Path, *, quiet: bool = True) -> None:
         self.speedup = speedup
+        self.quiet = quiet
         self.log_path = log_path
         self.proc: subprocess.Popen[bytes] | None = None
         self.link: MavLink | None = None
@@ -121,6 +129,9 @@ class _Sim:
         self.vehicle = Vehicle(self.link)
         self.home = self.vehicle.home(_CONNECT_TIMEOUT_S)
         self.vehicle.request_streams(TELEMETRY_RATE_HZ)
+        if self.quiet:
+            for msg_id in _UNUSED_STREAMS:  # interval -1: off; packing them is most of a fast sim's cost
+                self.link.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), -1.0)
         self.client = MissionClient(self.link)
         self.link.add_listener(self._on)
 
@@ -236,7 +247,7 @@ def _start(sim: _Sim) -> None:
 def _worker(index: int, cfg: dict[str, Any], jobs: Any, results: Any, log_dir: str) -> None:
     """A worker process: one simulator, flights from ``jobs`` until a ``None``; puts (row, result) on
     ``results``."""
-    sim = _Sim(cfg["speedup"], Path(log_dir) / f"vehicle_sim_{index}.log")
+    sim = _Sim(cfg["speedup"], Path(log_dir) / f"vehicle_sim_{index}.log", quiet=cfg["quiet"])
     shape = MissionShape(cfg["alt_m"], cfg["speed_m_s"], "land")
     grids: dict[str, tuple[OccupancyGrid, np.ndarray]] = {}
     started = False
@@ -289,7 +300,7 @@ def fly_rows(cfg: Any, rows: list[dict[str, Any]], paths: list[np.ndarray | None
     for _ in range(n_workers):
         jq.put(None)
     wcfg = {"speedup": cfg.speedup, "alt_m": cfg.fly_alt_m, "speed_m_s": cfg.fly_speed_m_s,
-            "timeout_s": cfg.flight_timeout_s}  # fmt: skip
+            "timeout_s": cfg.flight_timeout_s, "quiet": not cfg.fly_all_streams}  # fmt: skip
     t0 = time.perf_counter()
     procs = [ctx.Process(target=_worker, args=(i, wcfg, jq, rq, str(log_dir)), daemon=True)
              for i in range(n_workers)]  # fmt: skip
