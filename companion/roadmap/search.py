@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import heapq
 import math
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -155,6 +156,7 @@ class RoadmapSearch:
         self._xy = None if vertices_xy is None else np.asarray(vertices_xy, dtype=np.float64).reshape(n, 2)
         self._lists: tuple[list[int], list[int], list[float]] | None = None
         self._small = self._xy is not None and n <= PYTHON_MAX_VERTICES
+        self._cache_lock = threading.Lock()
         self._level_cache: dict[float | None, tuple[csr_matrix | None, list[float] | None]] = {}
         self._arc_clear: np.ndarray | None = None
         self._levels: np.ndarray | None = None
@@ -165,8 +167,8 @@ class RoadmapSearch:
             if self._edge_clearance is None:
                 raise ValueError("this search was built without edge clearances")
             clear = np.asarray(self._edge_clearance(), dtype=np.float64).reshape(-1)
+            self._levels = np.unique(clear)  # set first: another thread tests _arc_clear
             self._arc_clear = clear[self._arc_edge]
-            self._levels = np.unique(clear)
         assert self._levels is not None
         return self._arc_clear, self._levels
 
@@ -230,9 +232,10 @@ class RoadmapSearch:
                 else csr_matrix((data, self._dst, self._indptr), shape=self._graph.shape),
                 None,
             )
-        if len(self._level_cache) >= _LEVEL_CACHE:
-            self._level_cache.pop(next(k for k in self._level_cache if k is not None))
-        self._level_cache[t] = hit
+        with self._cache_lock:  # queries may come from several threads (the daemon's replans)
+            if len(self._level_cache) >= _LEVEL_CACHE:
+                self._level_cache.pop(next(k for k in self._level_cache if k is not None))
+            self._level_cache[t] = hit
         return hit
 
     def _search(self, s: int, g: int, t: float | None) -> tuple[list[int], float] | None:

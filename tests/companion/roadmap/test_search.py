@@ -125,3 +125,21 @@ def test_joins_with_the_disc_walk_equal_the_exact_joins():
                 joins += 1
             assert np.array_equal(rm.query(s, g).path_rc, exact.query(s, g).path_rc)
     assert joins >= 200
+
+
+def test_concurrent_weighted_queries_agree_with_serial_ones():
+    """The daemon may plan from several threads: the lazily built clearances and level cache hold up."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from companion.roadmap.graph import Roadmap
+
+    name, built = max(roadmaps(), key=lambda item: item[1].vertex_count)
+    rm = Roadmap(built.grid, built.vertices_rc, built.edges, method=built.method)  # nothing cached yet
+    rng = np.random.default_rng(8)
+    jobs = [(s, g, w) for s, g in vertex_pairs(rm, 30, rng) for w in (0.5, 4.0)]
+    with ThreadPoolExecutor(4) as pool:
+        got = list(pool.map(lambda j: rm.search.path(j[0], j[1], clearance_weight=j[2]), jobs))
+    serial = Roadmap(built.grid, built.vertices_rc, built.edges, method=built.method)
+    for (s, g, w), r in zip(jobs, got, strict=True):
+        ref = serial.search.path(s, g, clearance_weight=w)
+        assert r.chain == ref.chain and r.length_px == ref.length_px, (name, s, g, w)
