@@ -128,14 +128,21 @@ class Flight:
     rides that out; the failsafe's own behaviour is vehicle_sim's to test.
     """
 
-    def __init__(self, tmp: Path, *, speed_m_s: float = 0.25, gcs_timeout_s: float = 20.0, **mission: object):
+    def __init__(
+        self,
+        tmp: Path,
+        *,
+        speed_m_s: float = 0.25,
+        autopilot: dict[str, float] | None = None,
+        mavlink: dict[str, Any] | None = None,
+    ):
         self.cport = local_port()
         self.zport = zenoh_port()
         self.vehicle_id = vehicle_id = unique_id("fault")
         self.relay = UdpRelay(self.cport)
         self.zenoh = ZenohCollector(listen=(f"tcp/127.0.0.1:{self.zport}",))
         self.daemons: list[DaemonProcess] = []
-        vcfg = vehicle_config(tmp / "vehicle.toml", gcs_timeout_s=gcs_timeout_s)
+        vcfg = vehicle_config(tmp / "vehicle.toml", **{"gcs_timeout_s": 20.0, **(autopilot or {})})
         self.sim = start_sim(
             "--mavlink", f"udpout:127.0.0.1:{self.relay.vehicle_port}", "--speedup", SPEEDUP,
             "--vehicle-config", str(vcfg),
@@ -145,7 +152,8 @@ class Flight:
             url=f"udpin:127.0.0.1:{self.cport}",
             vehicle_id=vehicle_id,
             zenoh={"mode": "peer", "connect": [f"tcp/127.0.0.1:{self.zport}"], "listen": []},
-            mission={"speed_m_s": speed_m_s, **mission},
+            mission={"speed_m_s": speed_m_s},
+            mavlink=mavlink,
         )
 
     def daemon(self, *args: str) -> DaemonProcess:
@@ -199,7 +207,7 @@ def test_link_lost_past_the_vehicle_failsafe_ends_in_a_fault(tmp_path: Path) -> 
     """Cut 8 s with the vehicle's own failsafe at 5 s: it holds, returns to launch and lands by itself. The
     companion says so and exits 1 once the vehicle has disarmed, rather than waiting out the mission's
     half-hour timeout (regression: it waited for a mission end that could no longer come)."""
-    f = Flight(tmp_path, gcs_timeout_s=5.0)
+    f = Flight(tmp_path, autopilot={"gcs_timeout_s": 5.0, "rtl_alt_m": 3.0})  # RTL at 3 m: a short descent
     try:
         d = f.daemon("--once")
         f.wait_event("takeoff", 60.0)
@@ -218,17 +226,21 @@ def test_link_lost_past_the_vehicle_failsafe_ends_in_a_fault(tmp_path: Path) -> 
         f.close()
 
 
-def test_upload_cut_before_take_off_exits_1_without_arming(flight: Flight) -> None:
+def test_upload_cut_before_take_off_exits_1_without_arming(tmp_path: Path) -> None:
     """The link dies in the middle of the first upload: a link fault (exit 1, ``upload_failed``), not "no
     path" (exit 3, regression), and the vehicle is never armed."""
-    flight.relay.pause_when = lambda m: m.get_type() == "MISSION_ITEM_INT" and m.seq >= 4
-    d = flight.daemon("--once")
-    rc = d.wait(60.0)
-    failed = flight.wait_event("upload_failed", 5.0)
-    assert "no answer from the vehicle" in failed["message"]
-    assert rc == 1, d.stderr
-    assert "Traceback" not in d.stderr
-    assert not flight.relay.sent("COMMAND_LONG", cond=lambda m: m.command == 400)  # no ARM tried
+    flight = Flight(tmp_path, mavlink={"mission_timeout_s": 0.3, "mission_retries": 3})
+    try:
+        flight.relay.pause_when = lambda m: m.get_type() == "MISSION_ITEM_INT" and m.seq >= 4
+        d = flight.daemon("--once")
+        rc = d.wait(60.0)
+        failed = flight.wait_event("upload_failed", 5.0)
+        assert "no answer from the vehicle" in failed["message"]
+        assert rc == 1, d.stderr
+        assert "Traceback" not in d.stderr
+        assert not flight.relay.sent("COMMAND_LONG", cond=lambda m: m.command == 400)  # no ARM tried
+    finally:
+        flight.close()
 
 
 def test_restart_in_flight_resumes_without_upload_or_arming(flight: Flight) -> None:
