@@ -151,7 +151,10 @@ def _cmd_upload(args: argparse.Namespace) -> int:
         radius_m = args.robot_radius_m
     model = None if args.model is None else Path(args.model)
     planner = make_planner(
-        args.method, PlannerOptions(k=args.k, skelunet_model=model, robot_radius_m=radius_m)
+        args.method,
+        PlannerOptions(
+            k=args.k, skelunet_model=model, robot_radius_m=radius_m, clearance_weight=args.clearance_weight
+        ),
     )
     planner.prepare(grid)
     shape = MissionShape(
@@ -181,10 +184,7 @@ def _cmd_upload(args: argparse.Namespace) -> int:
             start_m = grid.px_to_world(np.array([[start[1], start[0]]], dtype=float))[0]
             anchor = MapAnchor(home[0], home[1], home[2], 0.0, (float(start_m[0]), float(start_m[1])))
         plan = plan_mission(planner, grid, anchor, start, goal, shape=shape, home_geo=home)
-        print(
-            f"{planner.name}: {plan.summary()} (path {len(plan.path_rc)} points -> "
-            f"{len(plan.waypoints_rc)} waypoints)"
-        )
+        print(f"{planner.name}: {plan.summary()}")
         if args.dry_run is not None:
             write_wpl(args.dry_run, plan.items)
             print(f"wrote {len(plan.items)} items to {args.dry_run} (QGC WPL 110, home at seq 0)")
@@ -248,6 +248,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--model", help="skelunet: another exported SkelUnet .onnx")
     p.add_argument("--k", type=int, default=PlannerOptions.k)
     p.add_argument("--robot-radius-m", type=float, help=_RADIUS_HELP)
+    p.add_argument(
+        "--clearance-weight", type=float, default=PlannerOptions.clearance_weight,
+        help="trade length for clearance (0: shortest on the roadmap; see docs/safe_flight.md)",
+    )  # fmt: skip
     p.add_argument("--invert", action="store_true", help="image maps: dark = obstacle")
     p.add_argument("--resolution-m", type=float, default=None, help="image maps: metres per cell")
     p.add_argument("--alt-m", type=float, default=2.0, help="flight altitude above home, m")

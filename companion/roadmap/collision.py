@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["segments_collide", "segment_collides", "segments_min", "touched_cells"]
+__all__ = ["segments_collide", "segment_collides", "segments_min", "touched_cells", "touched_cells_flat"]
 
 
 def _to_doubled(points: np.ndarray) -> np.ndarray:
@@ -68,12 +68,14 @@ def touched_cells(p0: np.ndarray, p1: np.ndarray) -> list[np.ndarray]:
 
     Slow reference-friendly form of the kernel; ``segments_collide`` is the fast path.
     """
-    seg, rows, cols = _touched(np.atleast_2d(p0), np.atleast_2d(p1))
+    seg, rows, cols = touched_cells_flat(np.atleast_2d(p0), np.atleast_2d(p1))
     n = np.atleast_2d(p0).shape[0]
     return [np.stack([rows[seg == i], cols[seg == i]], axis=1) for i in range(n)]
 
 
-def _touched(p0: np.ndarray, p1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def touched_cells_flat(p0: np.ndarray, p1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every (segment, cell) pair a batch of segments touches, flat: (segment index, row, col) int arrays;
+    the kernel behind :func:`segments_collide`, for callers that reduce a field over the touched cells."""
     a = _to_doubled(p0)
     b = _to_doubled(p1)
     ax, ay, bx, by = a[:, 0], a[:, 1], b[:, 0], b[:, 1]
@@ -122,7 +124,7 @@ def segments_collide(blocked: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.
     n = p0.shape[0]
     if n == 0:
         return np.zeros(0, dtype=bool)
-    seg, rows, cols = _touched(p0, p1)
+    seg, rows, cols = touched_cells_flat(p0, p1)
     h, w = blocked.shape
     inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
     hit = np.ones(seg.size, dtype=bool)
@@ -176,7 +178,7 @@ def segments_min(field: np.ndarray, p0: np.ndarray, p1: np.ndarray, *, outside: 
     out = np.full(n, np.inf)
     if n == 0:
         return out
-    seg, rows, cols = _touched(p0, p1)
+    seg, rows, cols = touched_cells_flat(p0, p1)
     h, w = field.shape
     inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
     values = np.full(seg.size, float(outside))

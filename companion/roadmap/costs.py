@@ -30,7 +30,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from companion.errors import InputError
-from companion.roadmap.collision import _touched, segments_min
+from companion.roadmap.collision import segments_min, touched_cells_flat
 from companion.roadmap.simplify import clearance_field_px
 
 __all__ = ["check_clearance_weight", "clearance_penalty", "path_cost", "edge_clearance_px"]
@@ -100,7 +100,7 @@ def edge_clearance_px(free: np.ndarray, vertices_rc: np.ndarray, edges: np.ndarr
     enclosed[:, 1:] &= blocked[:, :-1]
     enclosed[:, :-1] &= blocked[:, 1:]
     boundary = blocked & ~enclosed  # non-free cells with a free 4-neighbour
-    seg, rows, cols = _touched(p0, p1)
+    seg, rows, cols = touched_cells_flat(p0, p1)
     h, w = free.shape
     values = np.zeros(seg.size)
     on = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
