@@ -24,6 +24,7 @@ from companion.mavlink.link import MavLink
 from companion.mavlink.mission_client import MissionClient, MissionError, MissionProtocolTiming
 from companion.mavlink.mission_items import MAV_CMD_NAV_WAYPOINT, MissionItem, path_mission
 from tests.companion.daemon.support import (
+    DEFAULT_HOME_PX,
     DaemonProcess,
     UdpRelay,
     ZenohCollector,
@@ -161,6 +162,12 @@ class Flight:
         self.daemons.append(d)
         return d
 
+    def away_px(self) -> float:
+        """How far the latest pose is from the home cell, in cells (0 before any pose)."""
+        key = f"skelnav/{self.vehicle_id}/telemetry/pose"
+        poses = [s.body for s in self.zenoh.snapshot() if s.key == key and s.body.get("pos_px")]
+        return math.dist(poses[-1]["pos_px"], DEFAULT_HOME_PX) if poses else 0.0
+
     def wait_event(self, kind: str, timeout_s: float) -> dict:
         return self.zenoh.wait_event(self.vehicle_id, kind, timeout_s)
 
@@ -246,7 +253,7 @@ def test_upload_cut_before_take_off_exits_1_without_arming(tmp_path: Path) -> No
 def test_restart_in_flight_resumes_without_upload_or_arming(flight: Flight) -> None:
     first = flight.daemon("--once")
     flight.wait_event("takeoff", 60.0)
-    wait_until(lambda: flight.zenoh.kinds(flight.vehicle_id).count("waypoint_reached") >= 2, 30.0, "flight")
+    wait_until(lambda: flight.away_px() > 20.0, 30.0, "the vehicle 20 cells on its way")
     first.kill()  # SIGKILL: no clean-up at all
     t_kill = time.time()
     assert len(flight.relay.sent("MISSION_COUNT")) == 1
