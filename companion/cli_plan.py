@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import networkx as nx
 import numpy as np
 
 from companion.cli_args import add_arguments, from_args
@@ -16,6 +17,7 @@ from companion.errors import InputError, NoPathError
 from companion.maps.grid import PAPER_RESOLUTION_M, OccupancyGrid
 from companion.maps.io import load_map
 from companion.plot import plot_plans
+from companion.roadmap.export import EXPORT_FORMATS, roadmap_to_networkx, write_graph
 from companion.roadmap.planners import METHODS, PlannerOptions, PlanResult, make_planner
 
 __all__ = ["add_commands", "PlanConfig", "run_plan", "parse_point"]
@@ -185,9 +187,54 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return code
 
 
-def _cmd_roadmap(args: argparse.Namespace) -> int:
-    from companion.roadmap.export import ExportConfig, run_export
+ROADMAP_METHODS = tuple(m for m in METHODS if m != "astar")  # grid A* has no roadmap
 
+
+@dataclass(frozen=True)
+class ExportConfig:
+    """One ``roadmap`` run: build (or load) a map's roadmap and export it. Flags from the fields."""
+
+    map_path: Path = field(
+        metadata={
+            "help": "map file: PNG/BMP (white = obstacle), ROS YAML, MovingAI .map, .npy",
+            "flag": "--map",
+        }
+    )
+    export: Path = field(metadata={"help": "write the roadmap here: FILE.graphml (GraphML) or FILE.json"})
+    method: str = field(default="skelunet", metadata={"help": "roadmap method", "choices": ROADMAP_METHODS})
+    invert: bool = field(default=False, metadata={"help": "image maps: dark = obstacle"})
+    resolution_m: float | None = field(
+        default=None, metadata={"help": f"image maps: metres per cell (default {PAPER_RESOLUTION_M})"}
+    )
+    options: PlannerOptions = PlannerOptions()
+    roadmap_file: Path | None = field(
+        default=None,
+        metadata={"help": "roadmap file (.npz): reused when it fits, else written", "flag": "--roadmap"},
+    )
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS or self.method == "astar":
+            raise InputError(
+                f"grid A* has no roadmap; choose one of the roadmap methods, not {self.method!r}"
+            )
+        if self.export.suffix.lower() not in EXPORT_FORMATS:
+            raise InputError(f"--export must end in {' or '.join(EXPORT_FORMATS)}, got {self.export.name!r}")
+        if self.options.skelunet_model is not None and self.method != "skelunet":
+            raise InputError(f"--model is for --method skelunet, not {self.method!r}")
+
+
+def run_export(cfg: ExportConfig) -> nx.Graph:
+    """Build or load the roadmap of ``cfg.map_path`` and write it to ``cfg.export``; returns the graph."""
+    grid = load_map(cfg.map_path, invert=cfg.invert, resolution_m=cfg.resolution_m)
+    planner = make_planner(cfg.method, cfg.options)
+    planner.prepare(grid, roadmap_file=cfg.roadmap_file)
+    assert planner.roadmap is not None  # every method but astar builds one
+    graph = roadmap_to_networkx(planner.roadmap, grid)
+    write_graph(graph, cfg.export)
+    return graph
+
+
+def _cmd_roadmap(args: argparse.Namespace) -> int:
     cfg = from_args(ExportConfig, args)
     graph = run_export(cfg)
     print(f"{cfg.method}: roadmap of {graph.number_of_nodes()} vertices, {graph.number_of_edges()} edges "
@@ -196,8 +243,6 @@ def _cmd_roadmap(args: argparse.Namespace) -> int:
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    from companion.roadmap.export import ExportConfig
-
     p = sub.add_parser("plan", help="plan one path on a map")
     add_arguments(p, PlanConfig)
     p.set_defaults(func=_cmd_plan)

@@ -8,7 +8,7 @@ transform is each free cell centre's distance to the nearest cell centre that is
 drawn. The graph's attributes name the method, the robot radius the roadmap was built for and the grid.
 
 ``python -m companion roadmap --map FILE [--method M] [--robot-radius-m R] --export FILE.graphml|.json``
-builds (or loads, with ``--roadmap``) the roadmap and writes it.
+(:mod:`companion.cli_plan`) builds (or loads, with ``--roadmap``) the roadmap and writes it.
 
 Example
 -------
@@ -20,32 +20,22 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import networkx as nx
 import numpy as np
 
 from companion.errors import InputError
-from companion.maps.grid import PAPER_RESOLUTION_M, OccupancyGrid
-from companion.maps.io import load_map
+from companion.maps.grid import OccupancyGrid
 from companion.roadmap.costs import edge_clearance_px
-from companion.roadmap.graph import Roadmap
-from companion.roadmap.planners import METHODS, PlannerOptions, make_planner
 
-__all__ = [
-    "roadmap_to_networkx",
-    "euclidean",
-    "write_graph",
-    "ExportConfig",
-    "run_export",
-    "EXPORT_FORMATS",
-    "ROADMAP_METHODS",
-]
+if TYPE_CHECKING:  # the Roadmap calls this module: a type only, no import at run time
+    from companion.roadmap.graph import Roadmap
+
+__all__ = ["roadmap_to_networkx", "euclidean", "write_graph", "EXPORT_FORMATS"]
 
 EXPORT_FORMATS = (".graphml", ".json")
-ROADMAP_METHODS = tuple(m for m in METHODS if m != "astar")  # grid A* has no roadmap
 
 
 def roadmap_to_networkx(roadmap: Roadmap, grid: OccupancyGrid | None = None) -> nx.Graph:
@@ -112,47 +102,3 @@ def write_graph(graph: nx.Graph, path: str | Path) -> Path:
     except OSError as exc:
         raise InputError(f"cannot write {p}: {exc.strerror}") from None
     return p
-
-
-@dataclass(frozen=True)
-class ExportConfig:
-    """One ``roadmap`` run: build (or load) a map's roadmap and export it. Flags from the fields."""
-
-    map_path: Path = field(
-        metadata={
-            "help": "map file: PNG/BMP (white = obstacle), ROS YAML, MovingAI .map, .npy",
-            "flag": "--map",
-        }
-    )
-    export: Path = field(metadata={"help": "write the roadmap here: FILE.graphml (GraphML) or FILE.json"})
-    method: str = field(default="skelunet", metadata={"help": "roadmap method", "choices": ROADMAP_METHODS})
-    invert: bool = field(default=False, metadata={"help": "image maps: dark = obstacle"})
-    resolution_m: float | None = field(
-        default=None, metadata={"help": f"image maps: metres per cell (default {PAPER_RESOLUTION_M})"}
-    )
-    options: PlannerOptions = PlannerOptions()
-    roadmap_file: Path | None = field(
-        default=None,
-        metadata={"help": "roadmap file (.npz): reused when it fits, else written", "flag": "--roadmap"},
-    )
-
-    def __post_init__(self) -> None:
-        if self.method not in METHODS or self.method == "astar":
-            raise InputError(
-                f"grid A* has no roadmap; choose one of the roadmap methods, not {self.method!r}"
-            )
-        if self.export.suffix.lower() not in EXPORT_FORMATS:
-            raise InputError(f"--export must end in {' or '.join(EXPORT_FORMATS)}, got {self.export.name!r}")
-        if self.options.skelunet_model is not None and self.method != "skelunet":
-            raise InputError(f"--model is for --method skelunet, not {self.method!r}")
-
-
-def run_export(cfg: ExportConfig) -> nx.Graph:
-    """Build or load the roadmap of ``cfg.map_path`` and write it to ``cfg.export``; returns the graph."""
-    grid = load_map(cfg.map_path, invert=cfg.invert, resolution_m=cfg.resolution_m)
-    planner = make_planner(cfg.method, cfg.options)
-    planner.prepare(grid, roadmap_file=cfg.roadmap_file)
-    assert planner.roadmap is not None  # every method but astar builds one
-    graph = roadmap_to_networkx(planner.roadmap, grid)
-    write_graph(graph, cfg.export)
-    return graph

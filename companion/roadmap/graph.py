@@ -29,6 +29,7 @@ from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.roadmap.collision import segment_collides, segments_collide
 from companion.roadmap.components import component_ids
 from companion.roadmap.costs import edge_clearance_px
+from companion.roadmap.export import roadmap_to_networkx
 from companion.roadmap.gridpaths import nearest_path
 from companion.roadmap.polygons import obstacle_polygons
 
@@ -204,8 +205,6 @@ class Roadmap:
         """This roadmap as a ``networkx.Graph``: nodes with (row, col) and metres, edges with length and
         clearance in cells and metres (:func:`companion.roadmap.export.roadmap_to_networkx`; ``grid``: the
         map as drawn, for the clearances, default this roadmap's own grid)."""
-        from companion.roadmap.export import roadmap_to_networkx  # export builds on the planners
-
         return roadmap_to_networkx(self, grid)
 
     # ----------------------------------------------------------------------------------------------
