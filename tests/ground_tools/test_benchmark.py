@@ -115,6 +115,9 @@ def test_rows_match_independent_recomputation(planned: Path, dungeon_dir: Path) 
         assert float(r["build_ms"]) > 0 and float(r["query_ms"]) > 0
         checked += 1
     assert checked >= 8
+    # A* paths are 8-connected cell chains already: densifying leaves them as they are.
+    astar = [r for r in rows if r["method"] == "astar" and r["success"] == "1"]
+    assert astar and all(r["n_vertices"] == r["n_cells"] for r in astar)
 
 
 def test_summary_statistics_match_numpy_on_the_csv(planned: Path) -> None:
