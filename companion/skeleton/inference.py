@@ -24,7 +24,7 @@ import numpy as np
 
 from companion.errors import InputError, ModelError
 from companion.skeleton.arch import get_arch
-from companion.skeleton.features import model_input
+from companion.skeleton.features import CELLS_PER_METRE, model_input
 
 __all__ = [
     "DEFAULT_DEVICE",
@@ -129,12 +129,30 @@ class OnnxSkelUnet:
             )
         return self._run(obstacle)
 
-    def _run(self, obstacle: np.ndarray) -> np.ndarray:
+    def _run(self, obstacle: np.ndarray, planes: np.ndarray | None = None) -> np.ndarray:
         h, w = obstacle.shape[1:]
-        y = self.session.run([OUTPUT_NAME], {INPUT_NAME: model_input(obstacle, self.arch)})[0]
+        x = model_input(obstacle, self.arch) if planes is None else planes
+        y = self.session.run([OUTPUT_NAME], {INPUT_NAME: x})[0]
         if y.shape[2:] == (h, w):
             return y[:, 0]
         return np.ascontiguousarray(y[:, 0, :h, :w])
+
+    def probability_and_reach(self, free: np.ndarray) -> tuple[np.ndarray, int | None]:
+        """(:meth:`probability` of one free mask, the largest chessboard distance in cells from a free
+        cell to the nearest wall), the distance read off the network's own ``dist_chessboard`` plane,
+        which saves the skeletonizer's validity check a second distance transform. The plane is clipped
+        at ``features.CLIP_CELLS``, so a value of that size means "at least"; None if the architecture
+        has no such plane."""
+        free = np.asarray(free, dtype=bool)
+        if not free.any():
+            raise InputError("the map has no free space")
+        obstacle = (~free)[None]
+        planes = model_input(obstacle, self.arch)
+        reach = None
+        if "dist_chessboard" in self.arch.inputs:
+            plane = planes[0, self.arch.inputs.index("dist_chessboard")]
+            reach = int(round(float(plane.max()) * CELLS_PER_METRE))
+        return self._run(obstacle, planes)[0], reach
 
     def probability(self, free: np.ndarray) -> np.ndarray:
         """Probabilities float32 (H, W) for one free mask bool (H, W), True = free."""

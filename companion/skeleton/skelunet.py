@@ -18,7 +18,7 @@ from companion.maps.grid import PAPER_RESOLUTION_M
 from companion.maps.regions import SKELETON_CONNECTIVITY, free_regions
 from companion.skeleton.base import check_free_mask, register_skeletonizer
 from companion.skeleton.classic import zhang_suen
-from companion.skeleton.features import wall_distance_cells
+from companion.skeleton.features import CLIP_CELLS, wall_distance_cells
 from companion.skeleton.inference import DEFAULT_DEVICE, load_runner
 from companion.skeleton.join import join_fragments
 
@@ -53,7 +53,8 @@ class SkelUnetSkeletonizer:
     outside the network's training range and get the Zhang-Suen skeleton (``"model"``: the range the
     model's export records, none if it records none; ``None``: never); the last call's count of such
     regions is ``fallback_regions``. ``device``: where the network runs (``"auto"``: CUDA if
-    onnxruntime has it, else the CPU; ``"cpu"``; ``"cuda"``, an InputError without it).
+    onnxruntime has it, else the CPU; ``"cpu"``; ``"cuda"``, an InputError without it); ``threads``:
+    onnxruntime's intra-op CPU threads.
     """
 
     name = "skelunet"
@@ -67,6 +68,7 @@ class SkelUnetSkeletonizer:
         join: bool = True,
         max_wall_distance_cells: int | str | None = RANGE_FROM_MODEL,
         device: str = DEFAULT_DEVICE,
+        threads: int = 1,
     ) -> None:
         if not 0.0 < threshold < 1.0:
             raise InputError(f"threshold must lie in (0, 1), got {threshold}")
@@ -74,7 +76,7 @@ class SkelUnetSkeletonizer:
         self.join = bool(join)
         self.fallback_regions = 0
         self.runner = load_runner(
-            DEFAULT_MODEL_PATH if model_path is None else Path(model_path), device=device
+            DEFAULT_MODEL_PATH if model_path is None else Path(model_path), device=device, threads=threads
         )
         if max_wall_distance_cells == RANGE_FROM_MODEL:
             recorded = self.runner.meta.get("max_wall_distance_cells")
@@ -98,9 +100,9 @@ class SkelUnetSkeletonizer:
         """Cells with probability >= ``threshold``; with ``join``, one piece per free region
         (``join.join_fragments``), as the Zhang-Suen target has; too-wide regions: Zhang-Suen."""
         free = check_free_mask(free)
-        prob = self.runner.probability(free)
+        prob, reach = self.runner.probability_and_reach(free)
         skel = (prob >= self.threshold) & free
-        wide = self._too_wide(free)
+        wide = self._too_wide(free, reach)
         self.fallback_regions = 0
         if wide is not None:
             wide_mask, self.fallback_regions = wide
@@ -109,10 +111,13 @@ class SkelUnetSkeletonizer:
             return skel
         return join_fragments(skel, prob, free)
 
-    def _too_wide(self, free: np.ndarray) -> tuple[np.ndarray, int] | None:
-        """(cells of the free regions wider than the training range, their count), or None if none is."""
+    def _too_wide(self, free: np.ndarray, reach: int | None = None) -> tuple[np.ndarray, int] | None:
+        """(cells of the free regions wider than the training range, their count), or None if none is.
+        ``reach``: the widest free cell's distance as the network's input plane holds it (clipped)."""
         if self.max_wall_distance_cells is None:
             return None
+        if reach is not None and reach < CLIP_CELLS and reach <= self.max_wall_distance_cells:
+            return None  # in range: no second distance transform needed
         dist = wall_distance_cells(free)  # outside the map is wall, as for Zhang-Suen
         if dist.max() <= self.max_wall_distance_cells:
             return None

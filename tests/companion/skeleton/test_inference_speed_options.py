@@ -107,3 +107,37 @@ def test_plan_device_bad_choice_and_wrong_method(room_png, capsys):
     assert exc.value.code == 2 and "invalid choice" in capsys.readouterr().err
     code, _, err = _plan(room_png, capsys, "--method", "astar", "--device", "cuda")
     assert code == 2 and "--device cuda is for --method skelunet" in err
+
+
+def test_reach_from_the_input_plane_matches_a_fresh_distance_transform():
+    from companion.skeleton.features import wall_distance_cells
+
+    runner = OnnxSkelUnet(DEFAULT_MODEL_PATH, device="cpu")
+    maps, _ = generate_dungeons(20, seed=31)
+    for m in maps:
+        free = m == 0
+        prob, reach = runner.probability_and_reach(free)
+        assert np.array_equal(prob, runner.probability(free))
+        assert reach == int(wall_distance_cells(free).max())
+
+
+def test_skeletonize_with_reach_equals_the_two_transform_path():
+    """The validity check read off the input plane gives the same skeleton, fallback included."""
+    from companion.skeleton.classic import zhang_suen
+    from companion.skeleton.join import join_fragments
+
+    skel = SkelUnetSkeletonizer(device="cpu")
+    hall = np.zeros((96, 96), bool)
+    hall[4:92, 4:92] = True  # 44 cells from the walls: wider than the model's 25-cell range
+    maps, _ = generate_dungeons(10, seed=32)
+    for free in [hall, *(m == 0 for m in maps)]:
+        prob = skel.runner.probability(free)
+        raw = (prob >= 0.5) & free
+        wide = skel._too_wide(free)  # no reach: the separate distance transform
+        if wide is not None:
+            raw[wide[0]] = zhang_suen(free & wide[0])[wide[0]]
+        expected = join_fragments(raw, prob, free)
+        assert np.array_equal(skel.skeletonize(free), expected)
+        assert skel.fallback_regions == (0 if wide is None else wide[1])
+    skel.skeletonize(hall)
+    assert skel.fallback_regions == 1
