@@ -16,7 +16,6 @@ x in [x0 + col * res, x0 + (col + 1) * res] and y in [y0 + (H - 1 - row) * res, 
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,6 +24,7 @@ from scipy.ndimage import distance_transform_edt
 
 from companion.errors import InputError
 from companion.maps.grid import OccupancyGrid
+from companion.roadmap.cspace import DEFAULT_VEHICLE_CONFIG, vehicle_half_span_m
 from ground_tools.tracking import as_points_xy
 
 __all__ = [
@@ -40,7 +40,7 @@ __all__ = [
 ]
 
 #: ``configs/vehicle.toml`` at the repository root, where the vehicle's size is stated.
-VEHICLE_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "vehicle.toml"
+VEHICLE_CONFIG = DEFAULT_VEHICLE_CONFIG
 #: A sample closer than footprint radius + this to an obstacle (and not colliding) is a near-collision.
 DEFAULT_NEAR_MARGIN_M = 0.1
 # Largest (samples x window cells) block evaluated at once.
@@ -48,35 +48,10 @@ _MAX_BLOCK = 2_000_000
 
 
 def vehicle_footprint_radius_m(config_path: str | Path | None = None) -> float:
-    """Half the vehicle's span (rotor tip to rotor tip), read from ``[physical]`` of ``configs/vehicle.toml``.
-
-    Parameters
-    ----------
-    config_path
-        The vehicle TOML; default ``VEHICLE_CONFIG``.
-
-    Raises
-    ------
-    InputError
-        Missing or unreadable file, or a span that is not a positive number.
-    """
-    path = VEHICLE_CONFIG if config_path is None else Path(config_path)
-    try:
-        with path.open("rb") as fh:
-            physical = tomllib.load(fh)["physical"]
-    except (OSError, tomllib.TOMLDecodeError, KeyError) as exc:
-        raise InputError(f"cannot read [physical] from vehicle config {str(path)!r}: {exc}") from None
-    if "span_m" in physical:
-        span_m = physical["span_m"]
-    elif "arm_length_m" in physical:
-        # An older config without span_m: two arms (motor to motor through the centre) plus one propeller
-        # diameter (half a 5-inch, 0.127 m, propeller beyond each motor) is the tip-to-tip span.
-        span_m = 2.0 * physical["arm_length_m"] + 0.127
-    else:
-        raise InputError(f"vehicle config {str(path)!r} states neither span_m nor arm_length_m in [physical]")
-    if not _positive(span_m):
-        raise InputError(f"the vehicle's span must be a positive number of metres, got {span_m!r}")
-    return float(span_m) / 2.0
+    """Half the vehicle's span (rotor tip to rotor tip), from ``[physical]`` of ``configs/vehicle.toml``: the
+    companion's own reader (:func:`companion.roadmap.cspace.vehicle_half_span_m`), so the planner's disc and
+    the footprint judged here come from one place. InputError on a missing file or span."""
+    return vehicle_half_span_m(config_path)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -130,7 +130,8 @@ def test_cli_text_report(offset_flight) -> None:
         tool.stop()
     out = tool.stdout
     assert "cross-track error: RMS" in out and "max 0.325 m over 120 samples" in out
-    assert "collisions (flown, radius 0.234 m)" in out and "tortuosity_chord_over_arc" in out
+    # the radius is half of configs/vehicle.toml's span_m (0.47 m)
+    assert "collisions (flown, radius 0.235 m)" in out and "tortuosity_chord_over_arc" in out
 
 
 def test_bad_recordings_give_one_line_and_exit_2(tmp_path, capsys) -> None:
