@@ -1,8 +1,9 @@
 """TOML → frozen dataclasses: one loader for the companion's configuration files.
 
 Each TOML table maps onto a dataclass; a field whose type is a dataclass is a sub-table. Every key is
-checked: unknown keys, wrong types and values the dataclass's ``__post_init__`` refuses all raise
-:class:`~companion.errors.InputError` naming the file and the dotted key. Types understood: ``bool``, ``int``,
+checked: unknown keys, missing required keys, wrong types and values the dataclass's ``__post_init__``
+refuses all raise :class:`~companion.errors.InputError` naming the file and the dotted key. The daemon's
+``companion.toml`` and the training ``skelunet.toml`` are both read here. Types understood: ``bool``, ``int``,
 ``float`` (an int is accepted), ``str``, ``pathlib.Path`` (relative paths are taken from the file's folder),
 ``tuple[float, ...]``/``tuple[float, float]`` and the same with ``int`` or ``str``, ``X | None`` (a missing
 key keeps the default; TOML has no null).
@@ -49,6 +50,12 @@ def from_table(cls: type[T], table: dict[str, Any], *, where: str, base_dir: Pat
     if unknown:
         known = ", ".join(sorted(fields))
         raise InputError(f"{where}: unknown key {prefix}{unknown[0]} (known here: {known})")
+    missing = sorted(
+        n for n, f in fields.items()
+        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING and n not in table
+    )  # fmt: skip
+    if missing:
+        raise InputError(f"{where}: missing key {prefix}{missing[0]}")
     kwargs: dict[str, Any] = {}
     for name, value in table.items():
         kwargs[name] = _convert(hints[name], value, where=where, key=f"{prefix}{name}", base_dir=base_dir)

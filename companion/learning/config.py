@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import tomllib
-from dataclasses import MISSING, dataclass, fields, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from companion.config_toml import load_toml_dataclass
 from companion.errors import InputError
 from companion.skeleton.arch import get_arch
 
@@ -23,17 +23,6 @@ __all__ = [
 LOSSES = ("mse", "bce", "ws", "f1")  # the paper's three, then a soft F1 over the batch
 OPTIMIZERS = ("adam", "sgd")
 DEVICES = ("auto", "cpu", "cuda")
-
-
-def _check_keys(section: str, table: dict[str, Any], cls: type) -> None:
-    names = {f.name for f in fields(cls)}
-    required = {f.name for f in fields(cls) if f.default is MISSING}
-    unknown = sorted(set(table) - names)
-    missing = sorted(required - set(table))
-    if unknown:
-        raise InputError(f"[{section}]: unknown keys {unknown}")
-    if missing:
-        raise InputError(f"[{section}]: missing keys {missing}")
 
 
 @dataclass(frozen=True)
@@ -142,29 +131,6 @@ class SkelUnetConfig:
 
 
 def load_config(path: Path) -> SkelUnetConfig:
-    """Parse and validate a SkelUnet TOML (see ``configs/skelunet.toml``)."""
-    path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError as exc:
-        raise InputError(f"config not found: {path}") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"bad TOML in {path}: {exc}") from exc
-    sections = {"dataset": DatasetConfig, "train": TrainConfig, "grid_search": GridSearchConfig}
-    unknown = sorted(set(raw) - set(sections))
-    if unknown:
-        raise InputError(f"{path}: unknown sections {unknown}")
-    built: dict[str, Any] = {}
-    for name, cls in sections.items():
-        if name not in raw:
-            raise InputError(f"{path}: missing section [{name}]")
-        table = dict(raw[name])
-        _check_keys(name, table, cls)
-        for key, value in table.items():
-            if isinstance(value, list):
-                table[key] = tuple(value)
-        try:
-            built[name] = cls(**table)
-        except TypeError as exc:
-            raise InputError(f"[{name}]: {exc}") from exc
-    return SkelUnetConfig(**built)
+    """Parse and validate a SkelUnet TOML (see ``configs/skelunet.toml``): every section and key checked,
+    unknown ones refused (:mod:`companion.config_toml`)."""
+    return load_toml_dataclass(SkelUnetConfig, path)

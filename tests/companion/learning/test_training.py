@@ -31,7 +31,7 @@ def test_config_loads_and_validates(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="train.loss"):
         load_config(bad)
     bad.write_text(text.replace("ws_c1 = 0.8", "ws_c1 = 0.8\nextra = 1"))
-    with pytest.raises(InputError, match="unknown keys"):
+    with pytest.raises(InputError, match="unknown key train.extra"):
         load_config(bad)
     with pytest.raises(InputError, match="not found"):
         load_config(tmp_path / "missing.toml")
