@@ -142,6 +142,10 @@ def _cmd_upload(args: argparse.Namespace) -> int:
         raise InputError(
             "--dry-run without a vehicle needs --home LAT,LON[,ALT_M] or --anchor LAT,LON[,HEADING_DEG]"
         )
+    try:
+        timing = MissionProtocolTiming(args.mission_timeout_s, args.mission_retries)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
     grid = load_map(Path(args.map), invert=args.invert, resolution_m=args.resolution_m)
     start = grid.px_to_cell(*parse_point(args.start, "--start"))
     goal = grid.px_to_cell(*parse_point(args.goal, "--goal"))
@@ -190,7 +194,7 @@ def _cmd_upload(args: argparse.Namespace) -> int:
             print(f"wrote {len(plan.items)} items to {args.dry_run} (QGC WPL 110, home at seq 0)")
             return 0
         assert link is not None
-        client = MissionClient(link, MissionProtocolTiming(args.mission_timeout_s, args.mission_retries))
+        client = MissionClient(link, timing)
         client.upload(plan.items)
         client.verify(plan.items)
         print(f"uploaded and checked {len(plan.items)} items ({client.last_upload_retries} retries)")
@@ -259,8 +263,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--end", choices=END_ACTIONS, default="land", help="what ends the mission")
     p.add_argument("--acceptance-radius-m", type=float, default=0.0, help="waypoint radius (0: autopilot's)")
     p.add_argument("--timeout-s", type=float, default=30.0, help="wait for heartbeat and home, s")
-    p.add_argument("--mission-timeout-s", type=float, default=1.5, help="mission protocol wait per step, s")
-    p.add_argument("--mission-retries", type=int, default=5, help="mission protocol retries per step")
+    p.add_argument("--mission-timeout-s", type=float, default=MissionProtocolTiming.timeout_s,
+                   help="mission protocol wait per step, s (default %(default)s)")
+    p.add_argument("--mission-retries", type=int, default=MissionProtocolTiming.retries,
+                   help="mission protocol retries per step (default %(default)s)")  # fmt: skip
     p.add_argument(
         "--dry-run", type=Path, help="write the mission to this QGC WPL 110 file instead of uploading"
     )

@@ -14,6 +14,7 @@ from companion.bridge.payloads import Goal, check_vehicle_id
 from companion.config_toml import load_toml_dataclass
 from companion.errors import InputError
 from companion.mavlink.link import check_url
+from companion.mavlink.mission_client import MissionProtocolTiming
 from companion.mavlink.mission_items import END_ACTIONS
 from companion.roadmap.cspace import DEFAULT_VEHICLE_CONFIG, vehicle_half_span_m
 from companion.roadmap.planners import METHODS
@@ -167,8 +168,8 @@ class MavlinkConfig:
     signing_key_file: Path | None = None  # MAVLink 2 signing: 64 hex digits, or a passphrase
     connect_timeout_s: float = 30.0  # wall-clock wait for the first heartbeat
     home_timeout_s: float = 30.0  # ... and for the home position
-    mission_timeout_s: float = 1.5  # mission protocol: wait per step (the spec's 1.5 s)
-    mission_retries: int = 5  # ... and tries again in a row
+    mission_timeout_s: float = MissionProtocolTiming.timeout_s  # mission protocol: wait per step
+    mission_retries: int = MissionProtocolTiming.retries  # ... and tries again in a row
     telemetry_rate_hz: float = 10.0  # position and attitude streams asked of the vehicle
 
     def __post_init__(self) -> None:
@@ -183,8 +184,7 @@ class MavlinkConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"{name} must be > 0, got {v!r}")
-        if not 0 <= self.mission_retries <= 100:
-            raise ValueError(f"mission_retries must be in 0..100, got {self.mission_retries}")
+        MissionProtocolTiming(self.mission_timeout_s, self.mission_retries)  # its own range checks
         if not (math.isfinite(self.telemetry_rate_hz) and 0.1 <= self.telemetry_rate_hz <= 100.0):
             raise ValueError(f"telemetry_rate_hz must be in [0.1, 100], got {self.telemetry_rate_hz!r}")
 
