@@ -11,8 +11,6 @@ Coordinates: vertices are cells (row, col); lengths are in cells (multiply by th
 
 from __future__ import annotations
 
-import heapq
-import math
 import time
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -35,7 +33,7 @@ from companion.roadmap.polygons import obstacle_polygons
 
 if TYPE_CHECKING:
     import networkx as nx
-from companion.roadmap.search import RoadmapSearch, reach_field_px, segment_in_free_discs
+from companion.roadmap.search import RoadmapSearch, astar_lists, reach_field_px, segment_in_free_discs
 
 __all__ = ["Roadmap", "RoadmapPath", "knn_edges", "check_query", "DEFAULT_K"]
 
@@ -305,39 +303,12 @@ class Roadmap:
         return int(in_region[nearest]), [(int(r), int(c)) for r, c in grid_path[:-1].tolist()]
 
     def _astar(self, s: int, g: int) -> tuple[list[int], float]:
-        """A* from vertex s to vertex g; the Euclidean distance to g is admissible and consistent, since
-        every edge weighs its Euclidean length. Returns (vertex chain, length in cells)."""
-        if s == g:
-            return [s], 0.0
-        n = self.vertex_count
-        # The heuristic for every vertex at once: one vectorized call beats a hypot per push.
-        h = np.hypot(self._xy[:, 0] - self._xy[g, 0], self._xy[:, 1] - self._xy[g, 1]).tolist()
-        indptr, nbr, wt = self._adjacency
-        cost = [math.inf] * n
-        parent = [-1] * n
-        closed = bytearray(n)
-        cost[s] = 0.0
-        heap = [(h[s], s)]
-        pop, push = heapq.heappop, heapq.heappush
-        while heap:
-            _, v = pop(heap)
-            if closed[v]:
-                continue
-            if v == g:
-                chain = [v]
-                while chain[-1] != s:
-                    chain.append(parent[chain[-1]])
-                return chain[::-1], cost[g]
-            closed[v] = 1
-            cv = cost[v]
-            for e in range(indptr[v], indptr[v + 1]):
-                u = nbr[e]
-                nc = cv + wt[e]
-                if nc < cost[u]:
-                    cost[u] = nc
-                    parent[u] = v
-                    push(heap, (nc + h[u], u))
-        raise NoPathError("the roadmap does not join start and goal (its components are not repaired)")
+        """The pure-Python A* from vertex s to vertex g on this roadmap's lengths (the reference the search
+        kernel is tested against). Returns (vertex chain, length in cells)."""
+        found = astar_lists(*self._adjacency, self._xy, s, g)
+        if found is None:
+            raise NoPathError("the roadmap does not join start and goal (its components are not repaired)")
+        return found
 
     # ----------------------------------------------------------------------------------------------
     def save(self, path: str | Path) -> None:

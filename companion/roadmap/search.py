@@ -41,7 +41,14 @@ from scipy.sparse.csgraph import dijkstra
 from companion.errors import NoPathError
 from companion.roadmap.costs import check_clearance_weight, path_cost
 
-__all__ = ["RoadmapSearch", "SearchResult", "NO_PATH_REASON", "reach_field_px", "segment_in_free_discs"]
+__all__ = [
+    "RoadmapSearch",
+    "SearchResult",
+    "NO_PATH_REASON",
+    "astar_lists",
+    "reach_field_px",
+    "segment_in_free_discs",
+]
 
 NO_PATH_REASON = "the roadmap does not join start and goal (its components are not repaired)"
 _HALF_DIAGONAL_PX = math.sqrt(0.5) + 1e-9  # a touched cell's centre lies this close to the segment
@@ -97,6 +104,45 @@ def segment_in_free_discs(reach: np.ndarray, p0: tuple[float, float], p1: tuple[
         t += radius
         if t >= length:
             return True
+
+
+def astar_lists(
+    indptr: list[int], nbr: list[int], wt: list[float], xy: np.ndarray, s: int, g: int
+) -> tuple[list[int], float] | None:
+    """Pure-Python A* from vertex ``s`` to ``g`` over CSR lists (arc targets ``nbr``, weights ``wt``, inf:
+    no arc) with the Euclidean heuristic on ``xy`` (V, 2), admissible and consistent when every arc weighs
+    at least its Euclidean length. Returns (vertex chain, cost), None when ``g`` is unreached. Plain lists:
+    the fastest to walk from Python, faster than the compiled search on small graphs."""
+    if s == g:
+        return [s], 0.0
+    # The heuristic for every vertex at once: one vectorized call beats a hypot per push.
+    h = np.hypot(xy[:, 0] - xy[g, 0], xy[:, 1] - xy[g, 1]).tolist()
+    n = len(indptr) - 1
+    cost = [math.inf] * n
+    parent = [-1] * n
+    closed = bytearray(n)
+    cost[s] = 0.0
+    heap = [(h[s], s)]
+    pop, push = heapq.heappop, heapq.heappush
+    while heap:
+        _, v = pop(heap)
+        if closed[v]:
+            continue
+        if v == g:
+            chain = [v]
+            while chain[-1] != s:
+                chain.append(parent[chain[-1]])
+            return chain[::-1], cost[g]
+        closed[v] = 1
+        cv = cost[v]
+        for e in range(indptr[v], indptr[v + 1]):
+            u = nbr[e]
+            nc = cv + wt[e]
+            if nc < cost[u]:
+                cost[u] = nc
+                parent[u] = v
+                push(heap, (nc + h[u], u))
+    return None
 
 
 @dataclass(frozen=True)
@@ -180,34 +226,7 @@ class RoadmapSearch:
         """Pure-Python A* over the CSR arcs weighted ``wt`` (inf: no arc); None when g is unreached."""
         assert self._xy is not None and self._lists is not None
         indptr, nbr, _ = self._lists
-        xy = self._xy
-        h = np.hypot(xy[:, 0] - xy[g, 0], xy[:, 1] - xy[g, 1]).tolist()
-        n = self.vertex_count
-        cost = [math.inf] * n
-        parent = [-1] * n
-        closed = bytearray(n)
-        cost[s] = 0.0
-        heap = [(h[s], s)]
-        pop, push = heapq.heappop, heapq.heappush
-        while heap:
-            _, v = pop(heap)
-            if closed[v]:
-                continue
-            if v == g:
-                chain = [v]
-                while chain[-1] != s:
-                    chain.append(parent[chain[-1]])
-                return chain[::-1], cost[g]
-            closed[v] = 1
-            cv = cost[v]
-            for e in range(indptr[v], indptr[v + 1]):
-                u = nbr[e]
-                nc = cv + wt[e]
-                if nc < cost[u]:
-                    cost[u] = nc
-                    parent[u] = v
-                    push(heap, (nc + h[u], u))
-        return None
+        return astar_lists(indptr, nbr, wt, self._xy, s, g)
 
     def _level(self, t: float | None) -> tuple[csr_matrix | None, list[float] | None]:
         """The graph without the arcs of clearance < ``t`` (None: all arcs): a CSR matrix for the compiled
