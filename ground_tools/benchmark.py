@@ -34,7 +34,17 @@ from companion.maps.dungeon import generate_dungeon, write_dungeon_set
 from companion.maps.grid import OccupancyGrid
 from companion.maps.io import MAP_SUFFIXES, load_map
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions, sample_queries
+from companion.roadmap.costs import check_clearance_weight
+from companion.roadmap.cspace import check_radius_m, cspace_grid
 from companion.roadmap.planners import METHODS, Planner, PlannerOptions, make_planner
+from ground_tools.benchmark_robot import (
+    Variant,
+    cspace_labels,
+    parse_robot_radius,
+    parse_weights,
+    path_clearance_m,
+    variants,
+)
 from ground_tools.metrics import BARN_KEYS, PAPER_KEYS, navigation_metrics
 
 __all__ = [
@@ -54,9 +64,9 @@ _QUERY_FILE_COLUMNS = ("map", "start_x", "start_y", "goal_x", "goal_y")
 
 #: Columns of ``queries.csv``, in order (flight columns are added by ``benchmark_fly.FLIGHT_COLUMNS``).
 QUERY_COLUMNS: tuple[str, ...] = (
-    "map", "query", "method", "start_x", "start_y", "goal_x", "goal_y", "reachable", "success", "reason",
-    "length_m", "length_cells", "n_vertices", "n_cells", "build_ms", "query_ms", "roadmap_vertices",
-    "roadmap_edges",
+    "map", "query", "method", "start_x", "start_y", "goal_x", "goal_y", "reachable", "cspace_ends",
+    "cspace_reachable", "success", "reason", "length_m", "length_cells", "path_clearance_m", "n_vertices",
+    "n_cells", "build_ms", "query_ms", "roadmap_vertices", "roadmap_edges",
     *(f"paper_{k}" for k in PAPER_KEYS),
     *(f"barn_{k}" for k in BARN_KEYS),
 )  # fmt: skip
@@ -120,9 +130,65 @@ class BenchmarkConfig:
     fly_limit: int | None = field(
         default=None, metadata={"help": "--fly: fly at most this many maps (the first ones)"}
     )
+    robot_radius_m: float = field(
+        default=0.0,
+        metadata={"help": "plan (and fly) for a disc of this radius, metres, every method on the same "
+                  "configuration space; 'vehicle': the daemon's default, half the span + the tracking margin "
+                  "(0.285 m); 0: a point robot, the paper's experiment", "parse": parse_robot_radius,
+                  "metavar": "R"},
+    )  # fmt: skip
+    clearance_weight: float = field(
+        default=0.0,
+        metadata={"help": "roadmap methods: minimise length x (1 + W / least clearance in cells) "
+                  "(0: the shortest path)", "metavar": "W"},
+    )  # fmt: skip
+    sweep_clearance_weights: tuple[float, ...] = field(
+        default=(),
+        metadata={"help": "also run skelunet at each of these clearance weights (comma-separated), as "
+                  "methods skelunet-w<W>", "parse": parse_weights, "metavar": "W,W,..."},
+    )  # fmt: skip
+    sample_radius_m: float = field(
+        default=0.0,
+        metadata={"help": "draw the random queries in the configuration space of a disc of this radius "
+                  "(metres or 'vehicle'; the same queries for every method), so that none is refused for "
+                  "its ends or its passages at that radius; 0: on the map as drawn, the paper's sampling",
+                  "parse": parse_robot_radius, "metavar": "R"},
+    )  # fmt: skip
+    smooth_clearance_px: float | None = field(
+        default=None,
+        metadata={"help": "judge (and fly) each path shortcut-smoothed in the configuration space, keeping "
+                  "this clearance (cells), instead of the planner's own path", "metavar": "C"},
+    )  # fmt: skip
     progress: bool = field(default=True, metadata={"help": "no progress bars", "flag": "--no-progress"})
 
+    @property
+    def variants(self) -> tuple[Variant, ...]:
+        """The planners run, in the order of the ``method`` column's labels."""
+        return variants(self.methods, self.clearance_weight, self.sweep_clearance_weights)
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """The ``method`` labels: the methods, then ``skelunet-w<W>`` for the sweep."""
+        return tuple(v.label for v in self.variants)
+
+    def planner_options(self, clearance_weight: float) -> PlannerOptions:
+        """Every method's options: the seed, the radius, the smoothing and this clearance weight."""
+        return PlannerOptions(seed=self.seed, robot_radius_m=self.robot_radius_m,
+                              clearance_weight=clearance_weight,
+                              smooth_clearance_px=self.smooth_clearance_px)  # fmt: skip
+
     def __post_init__(self) -> None:
+        object.__setattr__(self, "robot_radius_m", check_radius_m(self.robot_radius_m, "--robot-radius-m"))
+        object.__setattr__(self, "sample_radius_m", check_radius_m(self.sample_radius_m, "--sample-radius-m"))
+        object.__setattr__(
+            self, "clearance_weight", check_clearance_weight(self.clearance_weight, "--clearance-weight")
+        )
+        for w in self.sweep_clearance_weights:
+            check_clearance_weight(w, "--sweep-clearance-weights")
+        if self.smooth_clearance_px is not None and not (
+            math.isfinite(self.smooth_clearance_px) and self.smooth_clearance_px >= 0
+        ):
+            raise InputError(f"--smooth-clearance-px must be >= 0 cells, got {self.smooth_clearance_px!r}")
         bad = [m for m in self.methods if m not in METHODS]
         if bad or not self.methods or len(set(self.methods)) != len(self.methods):
             raise InputError(
@@ -286,7 +352,8 @@ def _sample(cfg: BenchmarkConfig, files: list[Path], grids: dict[str, OccupancyG
     rng = np.random.default_rng(cfg.seed)
     queries: list[Query] = []
     for p in files:
-        pairs = sample_queries(grids[p.name].free, cfg.queries_per_map, rng)
+        free = cspace_grid(grids[p.name], cfg.sample_radius_m).free
+        pairs = sample_queries(free, cfg.queries_per_map, rng)
         queries.extend(Query(p.name, i, s, g) for i, (s, g) in enumerate(pairs))
     return queries
 
@@ -296,17 +363,24 @@ def _sample(cfg: BenchmarkConfig, files: list[Path], grids: dict[str, OccupancyG
 _PLANNERS: dict[str, Planner] = {}
 
 
-def _init_worker(methods: tuple[str, ...], seed: int) -> None:
-    """The planners of this process, each prepared once on a throw-away dungeon map so that one-time costs
-    (loading the SkelUnet model into onnxruntime, first calls of compiled kernels) stay out of build_ms."""
+_RADIUS_M: list[float] = [0.0]
+_SMOOTH: list[bool] = [False]
+
+
+def _init_worker(cfg: BenchmarkConfig) -> None:
+    """The planners of this process (one per variant, with the run's radius, smoothing and weight), each
+    prepared once on a throw-away dungeon map so that one-time costs (loading the SkelUnet model into
+    onnxruntime, first calls of compiled kernels) stay out of build_ms."""
     _PLANNERS.clear()
+    _RADIUS_M[0] = cfg.robot_radius_m
+    _SMOOTH[0] = cfg.smooth_clearance_px is not None
     warm, _ = generate_dungeon(np.random.default_rng(0))
     warm_grid = OccupancyGrid.from_obstacles(warm)
-    for m in methods:
-        planner = make_planner(m, PlannerOptions(seed=seed))
+    for v in cfg.variants:
+        planner = make_planner(v.method, cfg.planner_options(v.clearance_weight))
         with contextlib.suppress(SkelNavError):
             planner.prepare(warm_grid)
-        _PLANNERS[m] = planner
+        _PLANNERS[v.label] = planner
 
 
 def _finite(x: float) -> float | str:
@@ -317,6 +391,7 @@ def _plan_map(map_path: Path, queries: list[Query]) -> list[tuple[dict[str, Any]
     """Every query of one map with every method; (CSV row, path (N, 2) row/col or None) pairs."""
     grid = load_map(map_path)
     labels, _ = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
+    clabels = cspace_labels(grid, _RADIUS_M[0])  # what the disc can fly at all: the same for every method
     res = grid.resolution_m
     out: list[tuple[dict[str, Any], np.ndarray | None]] = []
     for method, planner in _PLANNERS.items():
@@ -333,6 +408,8 @@ def _plan_map(map_path: Path, queries: list[Query]) -> list[tuple[dict[str, Any]
             row: dict[str, Any] = {
                 "map": q.map_name, "query": q.index, "method": method, "start_x": sc, "start_y": sr,
                 "goal_x": gc, "goal_y": gr, "reachable": int(labels[sr, sc] == labels[gr, gc] != 0),
+                "cspace_ends": int(clabels[sr, sc] != 0 and clabels[gr, gc] != 0),
+                "cspace_reachable": int(clabels[sr, sc] == clabels[gr, gc] != 0),
                 "build_ms": round(build_ms, 4),
                 "roadmap_vertices": rm.vertex_count if rm is not None else "",
                 "roadmap_edges": rm.edge_count if rm is not None else "",
@@ -343,10 +420,12 @@ def _plan_map(map_path: Path, queries: list[Query]) -> list[tuple[dict[str, Any]
                 if build_err is not None:
                     raise NoPathError(build_err)
                 result = planner.plan(q.start_rc, q.goal_rc)
-                path = np.rint(np.asarray(result.path_rc, dtype=float)).astype(np.int64)
-                row.update(
-                    success=1, reason="", length_cells=result.length_px, length_m=result.length_px * res
-                )
+                own, length_px = result.path_rc, result.length_px
+                if _SMOOTH[0] and result.smoothed_rc is not None and result.smoothed_length_px is not None:
+                    own, length_px = result.smoothed_rc, result.smoothed_length_px
+                path = np.rint(np.asarray(own, dtype=float)).astype(np.int64)
+                row.update(success=1, reason="", length_cells=length_px, length_m=length_px * res,
+                           path_clearance_m=path_clearance_m(grid, path))  # fmt: skip
             except NoPathError as exc:
                 row.update(success=0, reason=exc.reason)
             row["query_ms"] = round((time.perf_counter() - t) * 1e3, 4)
@@ -373,14 +452,14 @@ def _plan_all(
     bar = tqdm(total=len(jobs), desc="planning", unit="map", mininterval=0.5, disable=not cfg.progress)
     t0 = time.perf_counter()
     if cfg.workers == 1:
-        _init_worker(cfg.methods, cfg.seed)
+        _init_worker(cfg)
         for p, qs in jobs:
             results[p.name] = _plan_map(p, qs)
             bar.update(1)
     else:
         ctx = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(cfg.workers, mp_context=ctx, initializer=_init_worker,
-                                 initargs=(cfg.methods, cfg.seed)) as pool:  # fmt: skip
+                                 initargs=(cfg,)) as pool:  # fmt: skip
             futures = {pool.submit(_plan_map, p, qs): p.name for p, qs in jobs}
             for fut in as_completed(futures):
                 results[futures[fut]] = fut.result()
@@ -389,7 +468,7 @@ def _plan_all(
     bar.close()
     rows: list[dict[str, Any]] = []
     paths: list[np.ndarray | None] = []
-    order = {m: i for i, m in enumerate(cfg.methods)}
+    order = {m: i for i, m in enumerate(cfg.labels)}
     for p, _ in jobs:
         for row, path in sorted(results[p.name], key=lambda rp: (rp[0]["query"], order[rp[0]["method"]])):
             rows.append(row)
@@ -424,7 +503,7 @@ def run_benchmark(cfg: BenchmarkConfig) -> dict[str, Any]:
     if not queries:
         raise InputError("no queries: the maps have no free cells")
     rows, paths, plan_wall_s = _plan_all(cfg, files, queries)
-    _say(cfg, f"planned {len(queries)} queries x {len(cfg.methods)} methods on {len(files)} maps "
+    _say(cfg, f"planned {len(queries)} queries x {len(cfg.labels)} methods on {len(files)} maps "
               f"in {plan_wall_s:.1f} s ({cfg.workers} workers)")  # fmt: skip
     columns = list(QUERY_COLUMNS)
     fly_wall_s = None
@@ -437,7 +516,7 @@ def run_benchmark(cfg: BenchmarkConfig) -> dict[str, Any]:
     _write_csv(cfg.out / "queries.csv", rows, columns)
     saved = {f"r{i}": p for i, p in enumerate(paths) if p is not None}
     np.savez_compressed(cfg.out / "paths.npz", **saved)  # type: ignore[arg-type]  # numpy's stub
-    summary = report.summarize(rows, cfg.methods)
+    summary = report.summarize(rows, cfg.labels)
     _write_csv(cfg.out / "summary.csv", summary, report.SUMMARY_COLUMNS)
     cov_rows: list[dict[str, Any]] = []
     if cfg.coverage_maps > 0:
@@ -450,10 +529,13 @@ def run_benchmark(cfg: BenchmarkConfig) -> dict[str, Any]:
         coverage.draw_roadmaps(grids[cov_files[0].name], cfg.out / "roadmaps.png", seed=cfg.seed,
                                title=cov_files[0].name)  # fmt: skip
     timing = {"maps": len(files), "queries": len(queries), "planning_wall_s": plan_wall_s,
-              "flying_wall_s": fly_wall_s, "workers": cfg.workers}  # fmt: skip
-    md = report.markdown(summary, cfg.methods, coverage_rows=cov_rows, timing=timing)
+              "flying_wall_s": fly_wall_s, "workers": cfg.workers, "robot_radius_m": cfg.robot_radius_m,
+              "clearance_weight": cfg.clearance_weight, "sample_radius_m": cfg.sample_radius_m,
+              "smooth_clearance_px": cfg.smooth_clearance_px}  # fmt: skip
+    md = report.markdown(summary, cfg.labels, coverage_rows=cov_rows, timing=timing)
     (cfg.out / "summary.md").write_text(md)
-    report.boxplots(rows, cfg.methods, cfg.out / "boxplots.png", flown=cfg.fly)
+    report.boxplots(rows, cfg.labels, cfg.out / "boxplots.png", flown=cfg.fly)
+    report.pareto(rows, cfg.labels, cfg.out / "pareto.png", robot_radius_m=cfg.robot_radius_m)
     return {"rows": rows, "summary": summary, "coverage": cov_rows, **timing}
 
 
@@ -461,13 +543,15 @@ def _iter_summary_lines(result: dict[str, Any], methods: Sequence[str]) -> Itera
     for m in methods:
         mine = [r for r in result["rows"] if r["method"] == m]
         ok = sum(int(r["success"]) for r in mine)
-        yield f"{m:>11}: {ok}/{len(mine)} solved"
+        joined = sum(int(r["cspace_reachable"]) for r in mine)
+        yield (f"{m:>11}: {ok}/{len(mine)} solved, {len(mine) - ok} refused "
+               f"(the robot's configuration space joins {joined})")  # fmt: skip
 
 
 def _handler(ns: argparse.Namespace) -> int:
     cfg = from_args(BenchmarkConfig, ns)
     result = run_benchmark(cfg)
-    for line in _iter_summary_lines(result, cfg.methods):
+    for line in _iter_summary_lines(result, cfg.labels):
         print(line)
     print(
         f"wrote {cfg.out / 'queries.csv'}, {cfg.out / 'summary.md'} "

@@ -40,6 +40,7 @@ from companion.mavlink.geodesy import MapAnchor
 from companion.mavlink.link import MavLink, mavlink
 from companion.mavlink.mission_client import MissionClient
 from companion.mavlink.vehicle import GUIDED, Vehicle
+from companion.roadmap.cspace import cspace_grid
 from companion.roadmap.graph import Roadmap
 from companion.roadmap.planners import PlanResult
 from companion.roadmap.simplify import clearance_field_px
@@ -47,7 +48,14 @@ from ground_tools.collision import FootprintOptions, footprint_collisions, vehic
 from ground_tools.foxglove import AIRBORNE_ALT_M
 from ground_tools.tracking import tracking_error
 
-__all__ = ["fly_rows", "FlightJob", "FLIGHT_COLUMNS", "TELEMETRY_RATE_HZ"]
+__all__ = [
+    "fly_rows",
+    "FlightJob",
+    "FLIGHT_COLUMNS",
+    "TELEMETRY_RATE_HZ",
+    "mission_shape",
+    "flight_clearance",
+]
 
 REPO = Path(__file__).resolve().parents[1]
 #: GLOBAL_POSITION_INT rate asked of the simulator, Hz of simulated time.
@@ -232,6 +240,18 @@ def _judge(grid: OccupancyGrid, anchor: MapAnchor, path_m: np.ndarray, job: Flig
     return out
 
 
+def mission_shape(alt_m: float, speed_m_s: float, robot_radius_m: float) -> MissionShape:
+    """The daemon's mission shape for a flight: land at the goal, tracking-aware leg speeds for a disc of
+    ``robot_radius_m`` (the planners' radius)."""
+    return MissionShape(alt_m, speed_m_s, "land", robot_radius_m=robot_radius_m, tracking_speeds=True)
+
+
+def flight_clearance(grid: OccupancyGrid, robot_radius_m: float) -> np.ndarray:
+    """As the daemon simplifies: the map's clearance field (cells, map as drawn), zero on the cells the disc
+    may not touch, so the simplified legs keep to the disc's free space. float (H, W)."""
+    return np.where(cspace_grid(grid, robot_radius_m).free, clearance_field_px(grid.free), 0.0)
+
+
 def _start(sim: _Sim) -> None:
     """Start the simulator, once more if the first start fails (stopped by PID in between)."""
     for attempt in range(_START_TRIES):
@@ -248,7 +268,8 @@ def _worker(index: int, cfg: dict[str, Any], jobs: Any, results: Any, log_dir: s
     """A worker process: one simulator, flights from ``jobs`` until a ``None``; puts (row, result) on
     ``results``."""
     sim = _Sim(cfg["speedup"], Path(log_dir) / f"vehicle_sim_{index}.log", quiet=cfg["quiet"])
-    shape = MissionShape(cfg["alt_m"], cfg["speed_m_s"], "land")
+    radius_m = cfg["robot_radius_m"]
+    shape = mission_shape(cfg["alt_m"], cfg["speed_m_s"], radius_m)
     grids: dict[str, tuple[OccupancyGrid, np.ndarray]] = {}
     started = False
     try:
@@ -262,7 +283,7 @@ def _worker(index: int, cfg: dict[str, Any], jobs: Any, results: Any, log_dir: s
                     started = True
                 if job.map_path not in grids:
                     g = load_map(job.map_path)
-                    grids[job.map_path] = (g, clearance_field_px(g.free))
+                    grids[job.map_path] = (g, flight_clearance(g, radius_m))
                 grid, clear = grids[job.map_path]
                 res = sim.fly(job, grid, clear, shape, cfg["timeout_s"])
             except (SkelNavError, ValueError, OSError) as exc:
@@ -300,7 +321,8 @@ def fly_rows(cfg: Any, rows: list[dict[str, Any]], paths: list[np.ndarray | None
     for _ in range(n_workers):
         jq.put(None)
     wcfg = {"speedup": cfg.speedup, "alt_m": cfg.fly_alt_m, "speed_m_s": cfg.fly_speed_m_s,
-            "timeout_s": cfg.flight_timeout_s, "quiet": not cfg.fly_all_streams}  # fmt: skip
+            "timeout_s": cfg.flight_timeout_s, "quiet": not cfg.fly_all_streams,
+            "robot_radius_m": cfg.robot_radius_m}  # fmt: skip
     t0 = time.perf_counter()
     procs = [ctx.Process(target=_worker, args=(i, wcfg, jq, rq, str(log_dir)), daemon=True)
              for i in range(n_workers)]  # fmt: skip
