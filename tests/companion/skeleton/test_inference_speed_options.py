@@ -141,3 +141,15 @@ def test_skeletonize_with_reach_equals_the_two_transform_path():
         assert skel.fallback_regions == (0 if wide is None else wide[1])
     skel.skeletonize(hall)
     assert skel.fallback_regions == 1
+
+
+def test_a_model_without_the_chessboard_plane_still_checks_its_range():
+    from companion.skeleton.skelunet import MODELS_DIR
+
+    paper = SkelUnetSkeletonizer(MODELS_DIR / "skelunet-paper.onnx", device="cpu")
+    hall = np.zeros((96, 96), bool)
+    hall[4:92, 4:92] = True
+    _, reach = paper.runner.probability_and_reach(hall)
+    assert reach is None  # its one input plane is the obstacle map
+    paper.skeletonize(hall)
+    assert paper.fallback_regions == 1
