@@ -70,7 +70,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer rounds (a smoke run)")
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="thread counts (default 1 2)")
-    parser.add_argument("--sizes", type=int, nargs="+", default=list(SIZES), help="map sides (multiples of 64)")
+    parser.add_argument(
+        "--sizes", type=int, nargs="+", default=list(SIZES), help="map sides (multiples of 64)"
+    )
     parser.add_argument("--model", type=Path, action="append", default=[], help="candidate graph to time too")
     parser.add_argument("--seed", type=int, default=7, help="seed of the generated maps")
     parser.add_argument("--out", type=Path, help="also write the tables here")
@@ -109,9 +111,9 @@ def main(argv: list[str] | None = None) -> int:
                         cv2.copyMakeBorder(f, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0),
                         thinningType=cv2.ximgproc.THINNING_ZHANGSUEN,
                     ),
-                    "network": lambda o=obstacle: skel.runner.probability_batch(o),
+                    "network": lambda o=obstacle, s=skel: s.runner.probability_batch(o),
                     "join": lambda r=raw, p=prob, f=free: join_fragments(r, p, f),
-                    "skeleton": lambda f=free: skel.skeletonize(f),
+                    "skeleton": lambda f=free, s=skel: s.skeletonize(f),
                 }
                 for name, runner in cands.items():
                     fns[name] = lambda r=runner, o=obstacle: r.probability_batch(o)
@@ -131,8 +133,8 @@ def main(argv: list[str] | None = None) -> int:
                 cand_rows.append((size, threads, name, med[name], med[name] / med["network"], float(cf1)))
 
     lines = [
-        f"bench_skeleton: median ms per call, batch 1, {os.cpu_count()} CPUs, model {DEFAULT_MODEL_PATH.name}, "
-        "methods interleaved",
+        f"bench_skeleton: median ms per call, batch 1, {os.cpu_count()} CPUs, "
+        f"model {DEFAULT_MODEL_PATH.name}, methods interleaved",
         "",
         "| map | threads | skimage zhang | OpenCV thinning | SkelUnet network | join | SkelUnet skeleton | "
         "skimage / network | OpenCV / network | skimage / skeleton | OpenCV / skeleton | F1 vs skimage | "
@@ -146,7 +148,10 @@ def main(argv: list[str] | None = None) -> int:
         cells += [f"{f1:.4f}", str(fallback)]
         lines.append("| " + " | ".join(cells) + " |")
     if cand_rows:
-        lines += ["", "| map | threads | candidate | network (ms) | / default network | runtime F1 vs skimage |"]
+        lines += [
+            "",
+            "| map | threads | candidate | network (ms) | / default network | runtime F1 vs skimage |",
+        ]
         lines.append("|" + "---|" * 6)
         for size, threads, name, ms, ratio, f1 in cand_rows:
             lines.append(f"| {size}² | {threads} | {name} | {ms:.3f} | {ratio:.3f} | {f1:.4f} |")
