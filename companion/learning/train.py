@@ -139,11 +139,28 @@ def train(
     ``curve.csv``, ``curve.png``, ``run.json``. With ``resume`` and an existing ``last.pt`` of the same
     architecture, training continues from its epoch.
     """
-    torch.set_num_threads(cfg.threads)
-    # subnormal floats take a slow path on x86: a converged small net's gradients and Adam moments fall
+    # Subnormal floats take a slow path on x86: a converged small net's gradients and Adam moments fall
     # into that range, and an epoch of skelunet-paper slowed from 12 to 30 s; flushed to zero, a step is
-    # 2.4x faster on such weights (a no-op for the GPU)
+    # 2.4x faster on such weights (a no-op for the GPU). The flag is the whole process's (it sets the
+    # CPU's FTZ/DAZ modes), so it is turned off again afterwards: left on, scipy's cKDTree build recursed
+    # without end on later planning in the same process (a segfault in the test suite).
     torch.set_flush_denormal(True)
+    try:
+        return _train(cfg, data, dataset_meta=dataset_meta, resume=resume, progress=progress)
+    finally:
+        torch.set_flush_denormal(False)  # torch's default (it has no getter to restore a caller's)
+
+
+def _train(
+    cfg: TrainConfig,
+    data: Any,
+    *,
+    dataset_meta: dict | None = None,
+    resume: bool = True,
+    progress: bool = True,
+) -> TrainResult:
+    """:func:`train`'s body, run with subnormal floats flushed."""
+    torch.set_num_threads(cfg.threads)
     arch = get_arch(cfg.arch)
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -132,3 +132,18 @@ def test_init_from_and_teacher_are_checked(tmp_path: Path) -> None:
         cfg.with_train(teacher=str(tmp_path / "none.onnx"))
     with pytest.raises(InputError, match="teacher_weight"):
         cfg.with_train(teacher_weight=1.5)
+
+
+def test_train_leaves_subnormal_floats_alone_afterwards(tmp_path: Path) -> None:
+    """Regression: train() flushed subnormal floats for the whole process and left it so; a roadmap built
+    later in the same process then crashed in scipy's cKDTree (endless recursion under FTZ/DAZ)."""
+    import numpy as np
+    import torch
+
+    cfg = _tiny_config(tmp_path)
+    assert main(["train", "--config", str(cfg)]) == 0
+    assert torch.tensor(1e-40, dtype=torch.float32).item() != 0.0  # a subnormal float32 survives again
+    from tests.companion.roadmap import test_costs
+
+    test_costs.test_edge_clearance_is_the_least_distance_over_touched_cells()  # the KD-tree that crashed
+    assert np.finfo(np.float32).smallest_subnormal * 2 > 0
