@@ -28,7 +28,7 @@ from companion.roadmap.collision import segment_collides, segments_collide
 from companion.roadmap.components import component_ids
 from companion.roadmap.costs import edge_clearance_px
 from companion.roadmap.export import roadmap_to_networkx
-from companion.roadmap.gridpaths import nearest_path
+from companion.maps.gridpaths import nearest_path
 from companion.roadmap.polygons import obstacle_polygons
 
 if TYPE_CHECKING:

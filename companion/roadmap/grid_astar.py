@@ -6,7 +6,7 @@ MovingAI benchmark's rule, so the lengths returned here are its optimal lengths.
 ``max(|dr|, |dc|) + (sqrt(2) − 1)·min(|dr|, |dc|)`` is the exact cost on an empty grid, so with obstacles
 it bounds every path's length from below.
 
-The search itself is compiled: :func:`companion.roadmap.gridpaths.shortest_path` runs scipy's Dijkstra on
+The search itself is compiled: :func:`companion.maps.gridpaths.shortest_path` runs scipy's Dijkstra on
 the graph of the no-corner-cutting steps between the free cells of the octile ellipse
 ``octile(start, x) + octile(x, goal) <= L``, which holds every path of length <= L; L starts a little
 above the octile distance and doubles until the goal is reached, so the length returned is optimal (the
@@ -23,7 +23,7 @@ import math
 import numpy as np
 
 from companion.errors import InputError, NoPathError
-from companion.roadmap.gridpaths import shortest_path
+from companion.maps.gridpaths import shortest_path
 
 __all__ = ["grid_astar", "octile_length", "SQRT2"]
 

@@ -4,7 +4,7 @@ Wherever a free region holds more than one roadmap component, the components are
 shortest collision-free straight bridges between their vertices (Kruskal over candidate pairs from a KD-tree,
 shortest first), then, for components that no straight segment can join (around a corner), by grid paths
 whose cells become vertices: one multi-source shortest-path pass over the region
-(:func:`companion.roadmap.gridpaths.spanning_paths`, 8-connected, no corner cutting) gives each cell its
+(:func:`companion.maps.gridpaths.spanning_paths`, 8-connected, no corner cutting) gives each cell its
 nearest vertex, and a minimum spanning tree of the cheapest contacts between the components' fronts picks
 the paths. A free region without any vertex gets
 one at its most open cell (the maximum of the distance transform). Afterwards every free region holds
@@ -20,7 +20,7 @@ from scipy.spatial import cKDTree
 
 from companion.roadmap.collision import segments_collide
 from companion.roadmap.components import component_ids
-from companion.roadmap.gridpaths import spanning_paths
+from companion.maps.gridpaths import spanning_paths
 
 __all__ = ["repair_roadmap"]
 

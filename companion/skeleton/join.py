@@ -2,7 +2,7 @@
 
 :func:`join_fragments` drops speckle and links the remaining 8-connected pieces of each free region by a
 minimum spanning tree of cheapest paths through the model's probabilities
-(:func:`companion.roadmap.gridpaths.spanning_paths_cells`: one multi-source Dijkstra over the candidate
+(:func:`companion.maps.gridpaths.spanning_paths_cells`: one multi-source Dijkstra over the candidate
 cells of all split regions at once, the cheapest contact between every two pieces whose fronts meet, their
 minimum spanning tree). Its work is proportional to the map only through a few labelling and threshold
 passes; the searches run on lists of candidate cells, never on arrays of the map's size.
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from companion.roadmap.gridpaths import spanning_paths_cells
+from companion.maps.gridpaths import spanning_paths_cells
 
 __all__ = ["join_fragments"]
 

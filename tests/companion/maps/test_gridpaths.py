@@ -10,7 +10,7 @@ from scipy.cluster.hierarchy import DisjointSet
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
-from companion.roadmap.gridpaths import (
+from companion.maps.gridpaths import (
     cells_graph,
     grid_graph,
     nearest_path,
