@@ -14,7 +14,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-__all__ = ["UnionFind", "component_ids"]
+__all__ = ["component_ids"]
 
 _MAX_ROUNDS = 16
 
@@ -39,28 +39,3 @@ def component_ids(n: int, edges: np.ndarray) -> np.ndarray:
             parent = jumped
     adjacency = coo_matrix((np.ones(len(e), dtype=np.int8), (a, b)), shape=(n, n))
     return connected_components(adjacency, directed=False)[1].astype(np.int64, copy=False)
-
-
-class UnionFind:
-    """Disjoint sets over ids 0..n-1 with path halving; ``parent`` grows as ids are added.
-
-    Kept only for ``companion.roadmap.repair``, which sets and extends ``parent`` directly; its owner
-    moves it to :class:`scipy.cluster.hierarchy.DisjointSet`, and this class goes then.
-    """
-
-    def __init__(self, n: int) -> None:
-        self.parent = list(range(n))
-
-    def find(self, a: int) -> int:
-        parent = self.parent
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        return a
-
-    def union(self, a: int, b: int) -> bool:
-        ra, rb = self.find(a), self.find(b)
-        if ra == rb:
-            return False
-        self.parent[rb] = ra
-        return True
