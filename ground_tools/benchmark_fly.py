@@ -25,20 +25,22 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
-from companion.daemon.planning import MissionShape, plan_mission
+from companion.daemon.planning import MissionPlan, MissionShape, plan_mission
+from companion.daemon.tracking import leg_speeds
 from companion.errors import SkelNavError
 from companion.maps.grid import OccupancyGrid
 from companion.maps.io import load_map
 from companion.mavlink.geodesy import MapAnchor
 from companion.mavlink.link import MavLink, mavlink
 from companion.mavlink.mission_client import MissionClient
+from companion.mavlink.mission_items import path_mission
 from companion.mavlink.vehicle import GUIDED, Vehicle
 from companion.roadmap.cspace import cspace_grid
 from companion.roadmap.graph import Roadmap
@@ -55,6 +57,7 @@ __all__ = [
     "TELEMETRY_RATE_HZ",
     "mission_shape",
     "flight_clearance",
+    "edge_aware_speeds",
 ]
 
 REPO = Path(__file__).resolve().parents[1]
@@ -166,15 +169,18 @@ class _Sim:
         self.vehicle.wait_until(lambda st: math.isfinite(st.lat_deg), 10.0, "a position fix")
         return s.lat_deg, s.lon_deg
 
-    def fly(self, job: FlightJob, grid: OccupancyGrid, clearance: np.ndarray, shape: MissionShape,
-            timeout_s: float) -> dict[str, Any]:  # fmt: skip
+    def fly(self, job: FlightJob, grid: OccupancyGrid, clearance: tuple[np.ndarray, np.ndarray],
+            shape: MissionShape, timeout_s: float) -> dict[str, Any]:  # fmt: skip
+        """Fly ``job``; ``clearance``: the fields to simplify on and to read the leg speeds off
+        (:func:`flight_clearance` without and with ``edges``)."""
         v = self.vehicle
         v.wait_until(lambda st: not st.armed, 10.0, "disarmed on the ground")
         lat, lon = self.position()
         start_m = grid.px_to_world(np.array([[job.start_rc[1], job.start_rc[0]]], dtype=float))[0]
         anchor = MapAnchor.at_home(lat, lon, self.home.alt_msl_m, (float(start_m[0]), float(start_m[1])))
         plan = plan_mission(_FixedPlanner(job.path_rc), grid, anchor, job.start_rc, job.goal_rc, shape=shape,
-                            home_geo=self.home.as_tuple(), clearance=clearance)  # fmt: skip
+                            home_geo=self.home.as_tuple(), clearance=clearance[0])  # fmt: skip
+        plan = edge_aware_speeds(plan, grid, clearance[1], shape, self.home.as_tuple())
         self.client.upload(plan.items)
         first_reached = len(v.reached_since(0))
         self._fixes = []
@@ -246,10 +252,44 @@ def mission_shape(alt_m: float, speed_m_s: float, robot_radius_m: float) -> Miss
     return MissionShape(alt_m, speed_m_s, "land", robot_radius_m=robot_radius_m, tracking_speeds=True)
 
 
-def flight_clearance(grid: OccupancyGrid, robot_radius_m: float) -> np.ndarray:
-    """As the daemon simplifies: the map's clearance field (cells, map as drawn), zero on the cells the disc
-    may not touch, so the simplified legs keep to the disc's free space. float (H, W)."""
-    return np.where(cspace_grid(grid, robot_radius_m).free, clearance_field_px(grid.free), 0.0)
+def flight_clearance(grid: OccupancyGrid, robot_radius_m: float, *, edges: bool = False) -> np.ndarray:
+    """The clearance field (cells, map as drawn) of a flight, zero on the cells the disc may not touch.
+    float (H, W).
+
+    ``edges=False``: the daemon's field, on which ``plan_mission`` simplifies the path (its legs then keep to
+    the disc's free space). ``edges=True``: the cells beyond the map's edge count as obstacles too, as they
+    do for the planners' configuration space and for the footprint judge; the tracking-aware leg speeds are
+    read off this one (:func:`edge_aware_speeds`): off the daemon's field, a goal 0.5 m from the edge of a map
+    whose free space touches it was flown at cruise speed into the edge (8 of the 16 colliding flights of the
+    first 250-map run at the vehicle's radius, docs/benchmark.md).
+    """
+    free = np.asarray(grid.free, dtype=bool)
+    if edges:
+        clear = clearance_field_px(np.pad(free, 1, constant_values=False))[1:-1, 1:-1]
+    else:
+        clear = clearance_field_px(free)
+    return np.where(cspace_grid(grid, robot_radius_m).free, clear, 0.0)
+
+
+def edge_aware_speeds(plan: MissionPlan, grid: OccupancyGrid, clearance: np.ndarray, shape: MissionShape,
+                      home_geo: tuple[float, float, float]) -> MissionPlan:  # fmt: skip
+    """``plan`` with its leg speeds (and so its mission items) recomputed as ``plan_mission`` does, but from
+    ``clearance`` (``flight_clearance(..., edges=True)``): each waypoint's distance to the nearest obstacle
+    square or map edge, its cell centre's clearance less half a cell."""
+    if not shape.tracking_speeds:
+        return plan
+    cells = np.rint(plan.waypoints_rc).astype(int)
+    clear_m = (clearance[cells[:, 0], cells[:, 1]] - 0.5) * grid.resolution_m
+    speeds = leg_speeds(
+        plan.waypoints_m, clear_m, robot_radius_m=shape.robot_radius_m, cruise_m_s=shape.speed_m_s,
+        min_speed_m_s=min(shape.min_speed_m_s, shape.speed_m_s),
+    ).tolist()  # fmt: skip
+    items = path_mission(
+        [(float(a), float(b)) for a, b in plan.waypoints_geo], home_geo=home_geo, alt_rel_m=shape.alt_rel_m,
+        speed_m_s=shape.speed_m_s, end=shape.end, acceptance_radius_m=shape.acceptance_radius_m,
+        leg_speeds_m_s=speeds,
+    )  # fmt: skip
+    return replace(plan, items=items, leg_speeds_m_s=speeds)
 
 
 def _start(sim: _Sim) -> None:
@@ -270,7 +310,7 @@ def _worker(index: int, cfg: dict[str, Any], jobs: Any, results: Any, log_dir: s
     sim = _Sim(cfg["speedup"], Path(log_dir) / f"vehicle_sim_{index}.log", quiet=cfg["quiet"])
     radius_m = cfg["robot_radius_m"]
     shape = mission_shape(cfg["alt_m"], cfg["speed_m_s"], radius_m)
-    grids: dict[str, tuple[OccupancyGrid, np.ndarray]] = {}
+    grids: dict[str, tuple[OccupancyGrid, np.ndarray, np.ndarray]] = {}
     started = False
     try:
         while True:
@@ -283,9 +323,10 @@ def _worker(index: int, cfg: dict[str, Any], jobs: Any, results: Any, log_dir: s
                     started = True
                 if job.map_path not in grids:
                     g = load_map(job.map_path)
-                    grids[job.map_path] = (g, flight_clearance(g, radius_m))
-                grid, clear = grids[job.map_path]
-                res = sim.fly(job, grid, clear, shape, cfg["timeout_s"])
+                    grids[job.map_path] = (g, flight_clearance(g, radius_m),
+                                           flight_clearance(g, radius_m, edges=True))  # fmt: skip
+                grid, clear, clear_edges = grids[job.map_path]
+                res = sim.fly(job, grid, (clear, clear_edges), shape, cfg["timeout_s"])
             except (SkelNavError, ValueError, OSError) as exc:
                 res = {"flown": 0, "fly_reason": f"{type(exc).__name__}: {exc}"}
                 sim.stop()  # a clean start for the next flight

@@ -239,15 +239,17 @@ def markdown(
 
 def pareto(rows: list[dict[str, Any]], methods: Sequence[str], out_png: Path, *,
            robot_radius_m: float = 0.0) -> None:  # fmt: skip
-    """One PNG: each solved query's least clearance (m, x) against its length (m, y), a colour per method,
-    the method's means marked large and labelled; the robot's radius as a dashed line."""
+    """One PNG, two panels: left, each solved query's least clearance (m, x) against its length (m, y), a
+    colour per method, the means as diamonds; right, the means alone (zoomed, labelled). The robot's radius
+    is a dashed line."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 6))
+    fig, (ax, axm) = plt.subplots(1, 2, figsize=(13, 5.5))
     cmap = plt.get_cmap("tab10")
+    means: list[tuple[str, float, float, Any]] = []
     for i, m in enumerate(methods):
         ok = [r for r in rows if r["method"] == m and int(r["success"]) == 1]
         x = np.array([_num(r.get("path_clearance_m")) for r in ok])
@@ -258,17 +260,23 @@ def pareto(rows: list[dict[str, Any]], methods: Sequence[str], out_png: Path, *,
         c = cmap(i % 10)
         ax.scatter(x[keep], y[keep], s=6, alpha=0.18, color=c)
         mx, my = float(x[keep].mean()), float(y[keep].mean())
-        ax.scatter([mx], [my], s=110, marker="D", color=c, edgecolor="k", zorder=3,
-                   label=f"{m}: {mx:.3f} m, {my:.2f} m ({int(keep.sum())})")  # fmt: skip
+        means.append((m, mx, my, c))
+        label = f"{m}: {mx:.3f} m, {my:.2f} m ({int(keep.sum())})"
+        ax.scatter([mx], [my], s=110, marker="D", color=c, edgecolor="k", zorder=3, label=label)
+        axm.scatter([mx], [my], s=110, marker="D", color=c, edgecolor="k", zorder=3)
+    for m, mx, my, c in means:
+        axm.annotate(m, (mx, my), textcoords="offset points", xytext=(6, 4), fontsize=7, color=c)
     if robot_radius_m > 0:
         ax.axvline(robot_radius_m, ls="--", color="0.4", lw=1, label=f"robot radius {robot_radius_m:g} m")
-    ax.set_xlabel("least clearance of the planned path, m (to an obstacle cell's square)")
-    ax.set_ylabel("path length, m")
-    ax.set_title("length against least clearance: solved queries, means as diamonds", fontsize=10)
-    ax.grid(alpha=0.3)
+    for a_ in (ax, axm):
+        a_.set_xlabel("least clearance of the planned path, m (to an obstacle cell's square)")
+        a_.set_ylabel("path length, m")
+        a_.grid(alpha=0.3)
+    ax.set_title("solved queries; means as diamonds", fontsize=10)
+    axm.set_title("means over the solved queries (zoomed)", fontsize=10)
     ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
-    fig.savefig(out_png, dpi=100)
+    fig.savefig(out_png, dpi=90)
     plt.close(fig)
 
 

@@ -69,3 +69,20 @@ def test_two_maps_flown_through_vehicle_sim(tmp_path: Path) -> None:
         assert math.isclose(float(summary[(m, "flight", "flight_time_s")]["mean"]), mean_t, rel_tol=1e-12)
     assert result["flying_wall_s"] > 0
     assert sorted(p.name for p in (out / "fly_logs").iterdir()) == ["vehicle_sim_0.log", "vehicle_sim_1.log"]
+
+
+def test_flown_at_the_vehicle_radius(tmp_path: Path) -> None:
+    """``--robot-radius-m vehicle --sample-radius-m vehicle``: the plan keeps the disc's clearance, the
+    mission is flown with the radius (tracking-aware leg speeds), and the solved count is in the summary."""
+    out = tmp_path / "o"
+    cfg = BenchmarkConfig(out=out, count=2, workers=1, fly=True, coverage_maps=0, methods=("skelunet",),
+                          robot_radius_m=0.285, sample_radius_m=0.285, progress=False)  # fmt: skip
+    run_benchmark(cfg)
+    rows = _read(out / "queries.csv")
+    assert len(rows) == 2
+    for r in rows:
+        assert r["success"] == "1" and r["flown"] == "1", r["fly_reason"]
+        assert float(r["path_clearance_m"]) >= 0.285 - 1e-9
+        assert int(r["planned_collisions"]) == 0
+        assert float(r["goal_error_m"]) < 0.3
+    assert "| solved | 2/2 |" in (out / "summary.md").read_text()

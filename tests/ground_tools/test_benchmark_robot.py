@@ -12,13 +12,17 @@ import numpy as np
 import pytest
 
 from companion.daemon.config import PlannerConfig
+from companion.daemon.planning import plan_mission
+from companion.daemon.tracking import OVERSHOOT_S
 from companion.maps.dungeon import generate_dungeons
+from companion.maps.grid import OccupancyGrid
 from companion.maps.io import load_map
+from companion.mavlink.geodesy import MapAnchor
 from companion.roadmap.cspace import cspace_grid, square_clearance_px
 from companion.roadmap.simplify import clearance_field_px
 from ground_tools import benchmark
 from ground_tools.benchmark import BenchmarkConfig, run_benchmark
-from ground_tools.benchmark_fly import flight_clearance, mission_shape
+from ground_tools.benchmark_fly import _FixedPlanner, edge_aware_speeds, flight_clearance, mission_shape
 from ground_tools.benchmark_robot import parse_robot_radius
 from ground_tools.cli import main
 from ground_tools.report import PAPER_BEST, dominance
@@ -71,10 +75,36 @@ def test_the_radius_reaches_the_flown_mission(maps_dir: Path) -> None:
     shape = mission_shape(2.0, 1.0, R_VEHICLE_M)
     assert shape.robot_radius_m == R_VEHICLE_M and shape.tracking_speeds and shape.end == "land"
     grid = load_map(maps_dir / "m0.png")
-    clear = flight_clearance(grid, R_VEHICLE_M)
     fits = cspace_grid(grid, R_VEHICLE_M).free
-    assert (clear[~fits] == 0).all() and np.array_equal(clear[fits], clearance_field_px(grid.free)[fits])
-    assert np.array_equal(flight_clearance(grid, 0.0), clearance_field_px(grid.free))
+    daemon = np.where(fits, clearance_field_px(grid.free), 0.0)  # what the daemon simplifies on
+    assert np.array_equal(flight_clearance(grid, R_VEHICLE_M), daemon)
+    rows, cols = np.indices(grid.shape)
+    h, w = grid.shape
+    edge = np.minimum.reduce([rows + 1, cols + 1, h - rows, w - cols]).astype(float)  # to the off-map cells
+    expected = np.where(grid.free, np.minimum(clearance_field_px(grid.free), edge), 0.0)
+    clear = flight_clearance(grid, R_VEHICLE_M, edges=True)  # what the leg speeds read
+    assert (clear[~fits] == 0).all() and np.array_equal(clear[fits], expected[fits])
+    assert np.array_equal(flight_clearance(grid, 0.0, edges=True), expected)
+    assert grid.free[[0, -1]].any() or grid.free[:, [0, -1]].any()  # this map's free space meets an edge
+    assert (clear < daemon).any()
+
+
+def test_leg_speeds_see_the_map_edge() -> None:
+    """A goal 4 cell centres (0.375 m to the edge's square) from the edge of an open map: the daemon's field
+    sees no obstacle and flies the leg at cruise; the edge-aware speed leaves the disc its 0.0875 m margin."""
+    grid = OccupancyGrid.from_obstacles(np.zeros((40, 40), dtype=np.uint8))
+    start_rc, goal_rc = (20, 20), (20, 36)
+    anchor = MapAnchor.at_home(47.0, 8.0, 400.0, (2.5, 2.5))
+    shape = mission_shape(2.0, 1.0, R_VEHICLE_M)
+    path = np.array([start_rc, goal_rc], dtype=float)
+    home = (47.0, 8.0, 400.0)
+    plan = plan_mission(_FixedPlanner(path), grid, anchor, start_rc, goal_rc, shape=shape, home_geo=home,
+                        clearance=flight_clearance(grid, R_VEHICLE_M))  # fmt: skip
+    assert plan.leg_speeds_m_s is not None and plan.leg_speeds_m_s[-1] == 1.0
+    edged = edge_aware_speeds(plan, grid, flight_clearance(grid, R_VEHICLE_M, edges=True), shape, home)
+    assert edged.leg_speeds_m_s is not None
+    assert edged.leg_speeds_m_s[-1] == pytest.approx((3.5 * 0.125 - R_VEHICLE_M) / OVERSHOOT_S)
+    assert edged.items != plan.items and np.array_equal(edged.waypoints_rc, plan.waypoints_rc)
 
 
 def test_refused_queries_count_as_failures_and_astar_is_the_reference(vehicle_run: Path) -> None:
