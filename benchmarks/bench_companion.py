@@ -95,7 +95,7 @@ def bench_start_to_upload(runs: int) -> dict[str, float]:
             here = grid.px_to_world(np.array([[start[1], start[0]]], dtype=float))[0]
             anchor = MapAnchor(*home, 0.0, (float(here[0]), float(here[1])))
             m = cfg.mission
-            shape = MissionShape(m.alt_rel_m, m.speed_m_s, m.end)
+            shape = MissionShape(m.alt_rel_m, m.speed_m_s, m.end, robot_radius_m=cfg.planner.radius_m())
             plan = plan_mission(planner, grid, anchor, start, goal, shape=shape, home_geo=home)
             t2 = time.perf_counter()
             client = MissionClient(link)
