@@ -260,7 +260,7 @@ def flight_clearance(grid: OccupancyGrid, robot_radius_m: float, *, edges: bool 
     the disc's free space). ``edges=True``: the cells beyond the map's edge count as obstacles too, as they
     do for the planners' configuration space and for the footprint judge; the tracking-aware leg speeds are
     read off this one (:func:`edge_aware_speeds`): off the daemon's field, a goal 0.5 m from the edge of a map
-    whose free space touches it was flown at cruise speed into the edge (8 of the 16 colliding flights of the
+    whose free space touches it was flown at cruise speed into the edge (9 of the 16 colliding flights of the
     first 250-map run at the vehicle's radius, docs/benchmark.md).
     """
     free = np.asarray(grid.free, dtype=bool)
