@@ -23,12 +23,12 @@ from shapely.geometry import Polygon
 
 from companion.errors import InputError, MapFormatError, NoPathError
 from companion.maps.grid import OccupancyGrid
+from companion.maps.gridpaths import nearest_path
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.roadmap.collision import segment_collides, segments_collide
 from companion.roadmap.components import component_ids
 from companion.roadmap.costs import edge_clearance_px
 from companion.roadmap.export import roadmap_to_networkx
-from companion.maps.gridpaths import nearest_path
 from companion.roadmap.polygons import obstacle_polygons
 
 if TYPE_CHECKING:

@@ -18,9 +18,9 @@ from scipy import ndimage
 from scipy.cluster.hierarchy import DisjointSet
 from scipy.spatial import cKDTree
 
+from companion.maps.gridpaths import spanning_paths
 from companion.roadmap.collision import segments_collide
 from companion.roadmap.components import component_ids
-from companion.maps.gridpaths import spanning_paths
 
 __all__ = ["repair_roadmap"]
 
