@@ -25,22 +25,20 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
-from companion.daemon.planning import MissionPlan, MissionShape, plan_mission
-from companion.daemon.tracking import leg_speeds
+from companion.daemon.planning import MissionShape, plan_mission
 from companion.errors import SkelNavError
 from companion.maps.grid import OccupancyGrid
 from companion.maps.io import load_map
 from companion.mavlink.geodesy import MapAnchor
 from companion.mavlink.link import MavLink, mavlink
 from companion.mavlink.mission_client import MissionClient
-from companion.mavlink.mission_items import path_mission
 from companion.mavlink.vehicle import GUIDED, Vehicle
 from companion.roadmap.cspace import cspace_grid
 from companion.roadmap.graph import Roadmap
@@ -57,7 +55,6 @@ __all__ = [
     "TELEMETRY_RATE_HZ",
     "mission_shape",
     "flight_clearance",
-    "edge_aware_speeds",
 ]
 
 REPO = Path(__file__).resolve().parents[1]
@@ -171,8 +168,8 @@ class _Sim:
 
     def fly(self, job: FlightJob, grid: OccupancyGrid, clearance: tuple[np.ndarray, np.ndarray],
             shape: MissionShape, timeout_s: float) -> dict[str, Any]:  # fmt: skip
-        """Fly ``job``; ``clearance``: the fields to simplify on and to read the leg speeds off
-        (:func:`flight_clearance` without and with ``edges``)."""
+        """Fly ``job``; ``clearance``: the fields to simplify on (the first; :func:`flight_clearance`) and to
+        judge by (the second, with ``edges``)."""
         v = self.vehicle
         v.wait_until(lambda st: not st.armed, 10.0, "disarmed on the ground")
         lat, lon = self.position()
@@ -180,7 +177,6 @@ class _Sim:
         anchor = MapAnchor.at_home(lat, lon, self.home.alt_msl_m, (float(start_m[0]), float(start_m[1])))
         plan = plan_mission(_FixedPlanner(job.path_rc), grid, anchor, job.start_rc, job.goal_rc, shape=shape,
                             home_geo=self.home.as_tuple(), clearance=clearance[0])  # fmt: skip
-        plan = edge_aware_speeds(plan, grid, clearance[1], shape, self.home.as_tuple())
         self.client.upload(plan.items)
         first_reached = len(v.reached_since(0))
         self._fixes = []
@@ -259,9 +255,10 @@ def flight_clearance(grid: OccupancyGrid, robot_radius_m: float, *, edges: bool 
     ``edges=False``: the daemon's field, on which ``plan_mission`` simplifies the path (its legs then keep to
     the disc's free space). ``edges=True``: the cells beyond the map's edge count as obstacles too, as they
     do for the planners' configuration space and for the footprint judge; the tracking-aware leg speeds are
-    read off this one (:func:`edge_aware_speeds`): off the daemon's field, a goal 0.5 m from the edge of a map
-    whose free space touches it was flown at cruise speed into the edge (9 of the 16 colliding flights of the
-    first 250-map run at the vehicle's radius, docs/benchmark.md).
+    read off the edge-aware field, which ``plan_mission`` now builds itself for every mission, the daemon's
+    included (off the daemon's old field, a goal 0.5 m from the edge of a map whose free space touches it was
+    flown at cruise speed into the edge: 9 of the 16 colliding flights of the first 250-map run at the
+    vehicle's radius, docs/benchmark.md).
     """
     free = np.asarray(grid.free, dtype=bool)
     if edges:
@@ -269,27 +266,6 @@ def flight_clearance(grid: OccupancyGrid, robot_radius_m: float, *, edges: bool 
     else:
         clear = clearance_field_px(free)
     return np.where(cspace_grid(grid, robot_radius_m).free, clear, 0.0)
-
-
-def edge_aware_speeds(plan: MissionPlan, grid: OccupancyGrid, clearance: np.ndarray, shape: MissionShape,
-                      home_geo: tuple[float, float, float]) -> MissionPlan:  # fmt: skip
-    """``plan`` with its leg speeds (and so its mission items) recomputed as ``plan_mission`` does, but from
-    ``clearance`` (``flight_clearance(..., edges=True)``): each waypoint's distance to the nearest obstacle
-    square or map edge, its cell centre's clearance less half a cell."""
-    if not shape.tracking_speeds:
-        return plan
-    cells = np.rint(plan.waypoints_rc).astype(int)
-    clear_m = (clearance[cells[:, 0], cells[:, 1]] - 0.5) * grid.resolution_m
-    speeds = leg_speeds(
-        plan.waypoints_m, clear_m, robot_radius_m=shape.robot_radius_m, cruise_m_s=shape.speed_m_s,
-        min_speed_m_s=min(shape.min_speed_m_s, shape.speed_m_s),
-    ).tolist()  # fmt: skip
-    items = path_mission(
-        [(float(a), float(b)) for a, b in plan.waypoints_geo], home_geo=home_geo, alt_rel_m=shape.alt_rel_m,
-        speed_m_s=shape.speed_m_s, end=shape.end, acceptance_radius_m=shape.acceptance_radius_m,
-        leg_speeds_m_s=speeds,
-    )  # fmt: skip
-    return replace(plan, items=items, leg_speeds_m_s=speeds)
 
 
 def _start(sim: _Sim) -> None:

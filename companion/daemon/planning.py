@@ -18,6 +18,7 @@ from companion.errors import InputError
 from companion.maps.grid import OccupancyGrid
 from companion.mavlink.geodesy import MapAnchor
 from companion.mavlink.mission_items import MissionItem, path_mission
+from companion.roadmap.collision import segments_min
 from companion.roadmap.planners import Planner
 from companion.roadmap.simplify import clearance_field_px, simplify_path
 
@@ -128,12 +129,16 @@ def plan_mission(
     wps_geo = anchor.map_to_geodetic(wps_m)
     speeds = None
     if shape.tracking_speeds:
-        # The distance from a waypoint to the nearest obstacle's square: its cell centre's clearance (to the
-        # nearest obstacle cell centre) less half a cell, which never overstates it.
+        # The distance from a waypoint (or a leg) to the nearest obstacle's square or the map's edge: its cell
+        # centres' clearance on the map padded with obstacles, less half a cell, which never overstates it.
+        edge_clear = clearance_field_px(np.pad(grid.free, 1, constant_values=False))[1:-1, 1:-1]
         cells = np.rint(waypoints_rc).astype(int)
-        clear_m = (clear[cells[:, 0], cells[:, 1]] - 0.5) * grid.resolution_m
+        xy = waypoints_rc[:, ::-1]
+        res = grid.resolution_m
         speeds = leg_speeds(
-            wps_m, clear_m, robot_radius_m=shape.robot_radius_m, cruise_m_s=shape.speed_m_s,
+            wps_m, (edge_clear[cells[:, 0], cells[:, 1]] - 0.5) * res,
+            leg_clearance_m=(segments_min(edge_clear, xy[:-1], xy[1:]) - 0.5) * res,
+            robot_radius_m=shape.robot_radius_m, cruise_m_s=shape.speed_m_s,
             min_speed_m_s=min(shape.min_speed_m_s, shape.speed_m_s),
         ).tolist()  # fmt: skip
     items = path_mission(

@@ -33,10 +33,13 @@ import math
 
 import numpy as np
 
-__all__ = ["OVERSHOOT_S", "turn_factor", "leg_speeds"]
+__all__ = ["OVERSHOOT_S", "BRAKE_M_S2", "turn_factor", "leg_speeds"]
 
 #: Overshoot per metre per second of approach speed, measured in vehicle_sim (module docstring).
 OVERSHOOT_S = 0.45
+#: The deceleration the backward pass allows over a leg (m/s²): a fifth of vehicle_sim's 2.5 m/s² waypoint
+#: ramps, since the vehicle lags its target (flown corners after 0.28 m legs came in 25 % over their limit).
+BRAKE_M_S2 = 0.5
 
 
 def turn_factor(turn_rad: float) -> float:
@@ -67,6 +70,7 @@ def leg_speeds(
     robot_radius_m: float,
     cruise_m_s: float,
     min_speed_m_s: float = 0.1,
+    leg_clearance_m: np.ndarray | None = None,
 ) -> np.ndarray:
     """The speed (m/s) of the leg into each waypoint (entry 0, the start, gets the first leg's).
 
@@ -77,6 +81,12 @@ def leg_speeds(
     clearance_m : (N,) float, metres
         Each waypoint's distance to the nearest obstacle.
     robot_radius_m, cruise_m_s, min_speed_m_s : float
+    leg_clearance_m : (N-1,) float, metres, optional
+        The least distance to an obstacle along each leg k → k+1: a waypoint's margin is also capped by its
+        two legs' (the overshoot runs on beside the next leg).
+
+    After the per-corner limits, a backward pass lets no leg be faster than the next one plus what can be
+    braked over the next leg (:data:`BRAKE_M_S2`): a short leg before a slow corner is entered slowly.
     """
     p = np.asarray(points_m, dtype=float).reshape(-1, 2)
     c = np.asarray(clearance_m, dtype=float).reshape(-1)
@@ -86,6 +96,13 @@ def leg_speeds(
         raise ValueError(f"need 0 < min_speed_m_s <= cruise_m_s, got {min_speed_m_s!r}, {cruise_m_s!r}")
     if not (math.isfinite(robot_radius_m) and robot_radius_m >= 0):
         raise ValueError(f"robot_radius_m must be >= 0, got {robot_radius_m!r}")
+    if leg_clearance_m is not None:
+        legs = np.asarray(leg_clearance_m, dtype=float).reshape(-1)
+        if len(legs) != max(len(p) - 1, 0):
+            raise ValueError(f"leg_clearance_m needs one value per leg: {len(legs)} for {len(p)} points")
+        c = c.copy()
+        c[1:] = np.minimum(c[1:], legs)  # the leg into the waypoint
+        c[:-1] = np.minimum(c[:-1], legs)  # the leg out of it
     speeds = np.full(len(p), float(cruise_m_s))
     turns = _turns(p)
     for i in range(1, len(p)):
@@ -94,6 +111,9 @@ def leg_speeds(
             continue
         margin = c[i] - robot_radius_m
         speeds[i] = min(cruise_m_s, max(min_speed_m_s, margin / (OVERSHOOT_S * s)))
+    lengths = np.hypot(*np.diff(p, axis=0).T) if len(p) > 1 else np.zeros(0)
+    for i in range(len(p) - 2, 0, -1):  # leg i+1 (into waypoint i+1) is lengths[i] long
+        speeds[i] = min(speeds[i], math.sqrt(speeds[i + 1] ** 2 + 2.0 * BRAKE_M_S2 * lengths[i]))
     if len(p) > 1:
         speeds[0] = speeds[1]
     return speeds

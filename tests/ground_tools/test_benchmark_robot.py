@@ -22,7 +22,7 @@ from companion.roadmap.cspace import cspace_grid, square_clearance_px
 from companion.roadmap.simplify import clearance_field_px
 from ground_tools import benchmark
 from ground_tools.benchmark import BenchmarkConfig, run_benchmark
-from ground_tools.benchmark_fly import _FixedPlanner, edge_aware_speeds, flight_clearance, mission_shape
+from ground_tools.benchmark_fly import _FixedPlanner, flight_clearance, mission_shape
 from ground_tools.benchmark_robot import parse_robot_radius
 from ground_tools.cli import main
 from ground_tools.report import PAPER_BEST, dominance
@@ -90,8 +90,9 @@ def test_the_radius_reaches_the_flown_mission(maps_dir: Path) -> None:
 
 
 def test_leg_speeds_see_the_map_edge() -> None:
-    """A goal 4 cell centres (0.375 m to the edge's square) from the edge of an open map: the daemon's field
-    sees no obstacle and flies the leg at cruise; the edge-aware speed leaves the disc its 0.0875 m margin."""
+    """A goal 4 cell centres (0.375 m to the edge's square) from the edge of an open map: the mission's leg
+    speeds count the map's edge as an obstacle (plan_mission builds that field itself, for the daemon too) and
+    leave the disc its 0.0875 m margin instead of flying the leg at cruise."""
     grid = OccupancyGrid.from_obstacles(np.zeros((40, 40), dtype=np.uint8))
     start_rc, goal_rc = (20, 20), (20, 36)
     anchor = MapAnchor.at_home(47.0, 8.0, 400.0, (2.5, 2.5))
@@ -100,11 +101,8 @@ def test_leg_speeds_see_the_map_edge() -> None:
     home = (47.0, 8.0, 400.0)
     plan = plan_mission(_FixedPlanner(path), grid, anchor, start_rc, goal_rc, shape=shape, home_geo=home,
                         clearance=flight_clearance(grid, R_VEHICLE_M))  # fmt: skip
-    assert plan.leg_speeds_m_s is not None and plan.leg_speeds_m_s[-1] == 1.0
-    edged = edge_aware_speeds(plan, grid, flight_clearance(grid, R_VEHICLE_M, edges=True), shape, home)
-    assert edged.leg_speeds_m_s is not None
-    assert edged.leg_speeds_m_s[-1] == pytest.approx((3.5 * 0.125 - R_VEHICLE_M) / OVERSHOOT_S)
-    assert edged.items != plan.items and np.array_equal(edged.waypoints_rc, plan.waypoints_rc)
+    assert plan.leg_speeds_m_s is not None
+    assert plan.leg_speeds_m_s[-1] == pytest.approx((3.5 * 0.125 - R_VEHICLE_M) / OVERSHOOT_S)
 
 
 def test_refused_queries_count_as_failures_and_astar_is_the_reference(vehicle_run: Path) -> None:
