@@ -68,3 +68,18 @@ def test_a_flown_corner_stays_inside_its_margin() -> None:
     assert v < 1.0
     assert fly_corner(v, 90.0, 0.1, speedup=20.0) <= margin_m
     assert fly_corner(1.0, 90.0, 0.1, speedup=20.0) > margin_m
+
+
+def test_leg_clearance_caps_the_margin_and_a_short_leg_is_entered_slowly() -> None:
+    from companion.daemon.tracking import BRAKE_M_S2
+
+    pts = np.array([[0.0, 0.0], [0.0, 10.0], [0.3, 10.0], [0.3, 20.0]])  # a 0.3 m leg between two corners
+    clear = np.full(4, 2.0)
+    free = leg_speeds(pts, clear, robot_radius_m=0.2, cruise_m_s=2.0)
+    legs = np.array([2.0, 0.4, 2.0])  # the short leg runs 0.4 m from a wall
+    capped = leg_speeds(pts, clear, robot_radius_m=0.2, cruise_m_s=2.0, leg_clearance_m=legs)
+    assert capped[2] == pytest.approx((0.4 - 0.2) / OVERSHOOT_S)  # both its ends take the leg's clearance
+    assert capped[1] <= math.sqrt(capped[2] ** 2 + 2 * BRAKE_M_S2 * 0.3) + 1e-12  # braked into the short leg
+    assert capped[1] < free[1] and free[3] == capped[3]
+    with pytest.raises(ValueError, match="one value per leg"):
+        leg_speeds(pts, clear, robot_radius_m=0.2, cruise_m_s=2.0, leg_clearance_m=legs[:2])
