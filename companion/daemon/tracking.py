@@ -15,10 +15,11 @@ acceptance radius (m)    speed m/s  30°    60°    90°    135°
 1.0                      2.0        0.452  0.774  0.860  0.728
 =======================  =========  =====  =====  =====  =====
 
-so the deviation at a turn of angle θ flown at speed v is close to ``OVERSHOOT_S · v · s(θ)`` with
-``OVERSHOOT_S`` = 0.45 s (the largest ratio in the table), ``s(θ)`` = sin θ up to 90° and 1 beyond (past
-90° the overshoot points away from both legs), nearly whatever the acceptance radius (the autopilot's target
-stops at each waypoint; the vehicle runs on past it). A stop at the
+so the deviation at a turn of angle θ flown at speed v is close to ``k · v · s(θ)`` with k =
+0.45 s (the largest ratio in the table), ``s(θ)`` = sin θ up to 90° and 1 beyond (past 90° the overshoot
+points away from both legs), nearly whatever the acceptance radius (the autopilot's target stops at each
+waypoint; the vehicle runs on past it). The limits use :data:`OVERSHOOT_S`, that figure with a safety
+factor found by flying whole missions. A stop at the
 last waypoint overshoots like a 180° turn.
 
 :func:`leg_speeds` inverts it: the leg into waypoint i is flown at most at
@@ -35,8 +36,12 @@ import numpy as np
 
 __all__ = ["OVERSHOOT_S", "BRAKE_M_S2", "turn_factor", "leg_speeds"]
 
-#: Overshoot per metre per second of approach speed, measured in vehicle_sim (module docstring).
-OVERSHOOT_S = 0.45
+#: Overshoot per metre per second of approach speed used for the limits: the corner study's 0.45 s (module
+#: docstring) times a safety factor of 5/3, chosen by flying: at the vehicle's radius (0.285 m) over 250
+#: fresh maps (`ground_tools benchmark --methods skelunet --fly --robot-radius-m vehicle --sample-radius-m
+#: vehicle`), 0.45 left 5 flights with colliding footprints (48 samples), 0.6 one (5), 0.75 none (81 near),
+#: the median flight 8.5 → 10.3 s. Successive corners and short legs overshoot more than one clean turn.
+OVERSHOOT_S = 0.75
 #: The deceleration the backward pass allows over a leg (m/s²): a fifth of vehicle_sim's 2.5 m/s² waypoint
 #: ramps, since the vehicle lags its target (flown corners after 0.28 m legs came in 25 % over their limit).
 BRAKE_M_S2 = 0.5
