@@ -15,6 +15,7 @@ Example
 from __future__ import annotations
 
 import time
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol, runtime_checkable
@@ -161,7 +162,7 @@ def _length(path_rc: np.ndarray) -> float:
     return float(np.hypot(*np.diff(path_rc, axis=0).T).sum()) if len(path_rc) > 1 else 0.0
 
 
-class _RoadmapPlanner:
+class _RoadmapPlanner(ABC):
     """What the roadmap planners share: the roadmap file, queries and smoothing; subclasses build."""
 
     name: str
@@ -172,8 +173,9 @@ class _RoadmapPlanner:
         self.roadmap: Roadmap | None = None
         self.space: RobotSpace | None = None
 
+    @abstractmethod
     def _build(self, grid: OccupancyGrid) -> Roadmap:
-        raise NotImplementedError
+        """Build this method's roadmap on ``grid`` (the robot's configuration space)."""
 
     def prepare(self, grid: OccupancyGrid, *, roadmap_file: Path | None = None) -> dict[str, float]:
         t = time.perf_counter()
