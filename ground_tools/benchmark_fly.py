@@ -43,7 +43,7 @@ from companion.mavlink.vehicle import GUIDED, Vehicle
 from companion.roadmap.cspace import cspace_grid
 from companion.roadmap.graph import Roadmap
 from companion.roadmap.planners import PlanResult
-from companion.roadmap.simplify import clearance_field_px
+from companion.roadmap.simplify import clearance_field_px, edge_clearance_field_px
 from ground_tools.collision import FootprintOptions, footprint_collisions, vehicle_footprint_radius_m
 from ground_tools.foxglove import AIRBORNE_ALT_M
 from ground_tools.tracking import tracking_error
@@ -262,7 +262,7 @@ def flight_clearance(grid: OccupancyGrid, robot_radius_m: float, *, edges: bool 
     """
     free = np.asarray(grid.free, dtype=bool)
     if edges:
-        clear = clearance_field_px(np.pad(free, 1, constant_values=False))[1:-1, 1:-1]
+        clear = edge_clearance_field_px(free)
     else:
         clear = clearance_field_px(free)
     return np.where(cspace_grid(grid, robot_radius_m).free, clear, 0.0)

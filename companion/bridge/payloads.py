@@ -76,7 +76,6 @@ EVENT_KINDS = (
     "link_restored",
     "goal_accepted",
     "goal_refused",
-    "plan_done",
     "upload_done",
     "upload_failed",
     "mission_resumed",

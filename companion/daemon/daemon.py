@@ -49,7 +49,7 @@ from companion.mavlink.mission_items import (
 from companion.mavlink.vehicle import AUTO, GUIDED, LOITER, Vehicle
 from companion.roadmap.cspace import cspace_grid
 from companion.roadmap.planners import Planner, PlannerOptions, make_planner
-from companion.roadmap.simplify import clearance_field_px
+from companion.roadmap.simplify import clearance_field_px, edge_clearance_field_px
 
 __all__ = ["Daemon", "prepare_planner"]
 
@@ -104,6 +104,7 @@ class Daemon:
         self._vehicle: Vehicle | None = None
         self._bridge: TelemetryBridge | None = None
         self._clearance: np.ndarray | None = None
+        self._edge_clearance: np.ndarray | None = None
         self._reached_from: int | None = None  # MISSION_ITEM_REACHED count when the flight's mission began
         self._goal_failure = 3  # exit code of the last goal not flown: 3 refused (no path), 1 upload failed
         self._cgrid: OccupancyGrid | None = None
@@ -131,6 +132,7 @@ class Daemon:
         # then keep to the disc's free space, and a waypoint's clearance stays its distance to the walls.
         self._cgrid = cspace_grid(self.grid, self.planner_radius_m)
         self._clearance = np.where(self._cgrid.free, clearance_field_px(self.grid.free), 0.0)
+        self._edge_clearance = edge_clearance_field_px(self.grid.free)  # the leg speeds', once per map
         first = goal if goal is not None else cfg.mission.goal
         if first is not None and first.geo is None:  # geodetic goals wait for the map's placement
             self._check_goal_cell(goal_cell(first, self.grid, None))
@@ -284,7 +286,8 @@ class Daemon:
             )
             plan = plan_mission(
                 self.planner, self.grid, self.anchor, start, g, shape=shape, home_geo=self.home,
-                clearance=self._clearance, first_waypoint_m=here_m if in_flight else None,
+                clearance=self._clearance, edge_clearance=self._edge_clearance,
+                first_waypoint_m=here_m if in_flight else None,
             )  # fmt: skip
         except (InputError, NoPathError) as exc:
             reason = exc.reason if isinstance(exc, NoPathError) else str(exc)
@@ -478,6 +481,8 @@ class Daemon:
 
     # -- Zenoh payloads ------------------------------------------------------------------------------------
     def _event(self, kind: str, message: str, **extra: Any) -> None:
+        if kind not in pl.EVENT_KINDS:  # a kind the docs and ground tools do not know is a bug here
+            raise ValueError(f"unknown event kind {kind!r}")
         level = (
             logging.WARNING
             if kind in ("goal_refused", "upload_failed", "fault", "link_lost")

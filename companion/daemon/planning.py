@@ -20,7 +20,7 @@ from companion.mavlink.geodesy import MapAnchor
 from companion.mavlink.mission_items import MissionItem, path_mission
 from companion.roadmap.collision import segments_min
 from companion.roadmap.planners import Planner
-from companion.roadmap.simplify import clearance_field_px, simplify_path
+from companion.roadmap.simplify import clearance_field_px, edge_clearance_field_px, simplify_path
 
 __all__ = ["MissionPlan", "goal_cell", "point_cell", "plan_mission", "map_id", "MissionShape"]
 
@@ -107,13 +107,16 @@ def plan_mission(
     shape: MissionShape,
     home_geo: tuple[float, float, float],
     clearance: np.ndarray | None = None,
+    edge_clearance: np.ndarray | None = None,
     first_waypoint_m: tuple[float, float] | None = None,
 ) -> MissionPlan:
     """Plan ``start_rc`` → ``goal_rc`` on the prepared ``planner`` and build its mission.
 
     ``first_waypoint_m``: in flight, the vehicle's own map position, flown to before the path (it is rarely
     exactly on a cell centre). Raises NoPathError (from the planner) when there is no path, InputError on a
-    cell off the map.
+    cell off the map. ``clearance`` (the simplification's field) and ``edge_clearance`` (the leg speeds',
+    :func:`~companion.roadmap.simplify.edge_clearance_field_px`) are computed here unless a caller that plans
+    many missions on one map keeps them.
     """
     t0 = time.perf_counter()
     result = planner.plan(start_rc, goal_rc)
@@ -131,7 +134,7 @@ def plan_mission(
     if shape.tracking_speeds:
         # The distance from a waypoint (or a leg) to the nearest obstacle's square or the map's edge: its cell
         # centres' clearance on the map padded with obstacles, less half a cell, which never overstates it.
-        edge_clear = clearance_field_px(np.pad(grid.free, 1, constant_values=False))[1:-1, 1:-1]
+        edge_clear = edge_clearance_field_px(grid.free) if edge_clearance is None else edge_clearance
         cells = np.rint(waypoints_rc).astype(int)
         xy = waypoints_rc[:, ::-1]
         res = grid.resolution_m

@@ -21,13 +21,20 @@ from scipy import ndimage
 
 from companion.roadmap.collision import segments_min
 
-__all__ = ["simplify_path", "clearance_field_px", "path_clearance_px"]
+__all__ = ["simplify_path", "clearance_field_px", "edge_clearance_field_px", "path_clearance_px"]
 
 
 def clearance_field_px(free: np.ndarray) -> np.ndarray:
     """Float (H, W): distance (cells) from each free cell's centre to the nearest non-free cell's centre;
     0 on cells that are not free. Cells beyond the map's edge do not count as obstacles."""
     return np.asarray(ndimage.distance_transform_edt(np.asarray(free, dtype=bool)), dtype=float)
+
+
+def edge_clearance_field_px(free: np.ndarray) -> np.ndarray:
+    """:func:`clearance_field_px` with the cells beyond the map's edge counted as obstacles too (what a
+    vehicle flying near the edge of its map must keep), float (H, W)."""
+    padded = np.pad(np.asarray(free, dtype=bool), 1, constant_values=False)
+    return clearance_field_px(padded)[1:-1, 1:-1]
 
 
 def path_clearance_px(clearance: np.ndarray, path_rc: np.ndarray) -> np.ndarray:

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import zenoh
 
+from companion.bridge.payloads import EVENT_KINDS
 from tests.vehicle_sim.support import REPO, SimProcess, free_port
 
 CONFIG = REPO / "configs" / "companion.toml"
@@ -78,6 +79,7 @@ def test_a_mission_flies_to_the_goal_and_is_published(tmp_path: Path) -> None:
         assert daemon.returncode == 0, err
         time.sleep(0.3)
         events = [e["kind"] for e in sub.of("skelnav/sim1/events")]
+        assert set(events) <= set(EVENT_KINDS), events  # only the kinds docs/zenoh.md lists
         for kind in ("connected", "goal_accepted", "upload_done", "takeoff", "mission_done"):
             assert kind in events, (kind, events, err)
         assert events.index("upload_done") < events.index("takeoff") < events.index("mission_done")
@@ -101,9 +103,9 @@ def test_a_mission_flies_to_the_goal_and_is_published(tmp_path: Path) -> None:
         assert math.dist(poses[0]["pos_map_m"], start_m) < 0.3  # the map was placed with home on the start
         statuses = sub.of("skelnav/sim1/telemetry/status")
         assert any(s["armed"] and s["mode"] == "AUTO" for s in statuses)
-        assert statuses[-1]["link"]["connected"] in (True, False)
+        assert all(st["link"]["connected"] and st["link"]["packets_received"] > 0 for st in statuses[1:])
         done = next(e for e in sub.of("skelnav/sim1/events") if e["kind"] == "mission_done")
-        assert done["distance_m"] > 0.9 * plan["length_m"] * 0.9
+        assert 0.8 * plan["length_m"] < done["distance_m"] < 1.5 * plan["length_m"]
     finally:
         if daemon.poll() is None:
             daemon.kill()
