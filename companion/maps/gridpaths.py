@@ -12,8 +12,7 @@ on a graph of the passable cells of a bounding box, built with numpy in O(cells)
 
 Functions:
 
-* :func:`spanning_paths` (a mask) and :func:`spanning_paths_cells` (a sorted list of cells, for domains
-  much smaller than their box): many source groups at once. Each group's sources are contracted into one
+* :func:`spanning_paths` (a mask): many source groups at once. Each group's sources are contracted into one
   node, one multi-source pass gives every cell its nearest group, each pair of groups whose fronts touch
   has a cheapest contact, and ``links`` picks among the contacts: their minimum spanning tree
   (``scipy.sparse.csgraph.minimum_spanning_tree``, the default), each group's cheapest (a Borůvka
@@ -30,6 +29,7 @@ Cells are (row, col); lengths are in cells.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -42,7 +42,7 @@ __all__ = [
     "grid_graph",
     "cells_graph",
     "spanning_paths",
-    "spanning_paths_cells",
+    "spanning_paths_labelled",
     "nearest_path",
     "shortest_path",
     "SQRT2",
@@ -255,24 +255,6 @@ def spanning_paths(
         g = grid_graph(ok[box], cell_cost=cost, corner_cutting=corner_cutting)
     paths = _spanning(g, (src_rc[:, 0] - r0) * bw + (src_rc[:, 1] - c0), groups, links=links)
     return [np.stack([f // bw + r0, f % bw + c0], axis=1) for f in paths]
-
-
-def spanning_paths_cells(
-    shape: tuple[int, int],
-    cells: np.ndarray,
-    sources: np.ndarray,
-    groups: np.ndarray,
-    *,
-    cell_cost: np.ndarray | None = None,
-    corner_cutting: bool = False,
-) -> list[np.ndarray]:
-    """:func:`spanning_paths` on a sparse set of passable cells, all as flat indices into an (h, w) grid.
-
-    ``cells`` int (N,) sorted unique; ``sources`` int (K,) ⊂ cells; ``groups`` int (K,); ``cell_cost``
-    float (N,) per cell. Returns the paths as int64 (M,) flat indices.
-    """
-    g = cells_graph(shape, cells, cell_cost=cell_cost, corner_cutting=corner_cutting)
-    return _spanning(g, np.asarray(sources, dtype=np.int64), groups)
 
 
 def _spanning(
@@ -493,3 +475,110 @@ def shortest_path(
         if whole:
             return None
         bound *= _GROWTH  # no path within the bound: once the ellipse holds the whole grid, no limit
+
+
+# The whole 8-neighbourhood (row, col offsets): a cell's steps to the groups around it.
+_AROUND = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))
+
+
+def spanning_paths_labelled(
+    shape: tuple[int, int],
+    cells: np.ndarray,
+    labels_flat: np.ndarray,
+    group_of_label: np.ndarray,
+    cost_at: Callable[[np.ndarray], np.ndarray],
+) -> list[tuple[np.ndarray, int, int]]:
+    """Cheapest 8-connected paths (corner cutting allowed) that join labelled groups of cells into trees.
+
+    The groups are given as a label image, not as cell lists: ``labels_flat`` int (h·w,) labels every
+    cell of the grid, ``group_of_label`` int (L,) maps a label to its group (>= 0) or to -1 (not a group).
+    ``cells`` int (N,) sorted unique flat indices: the passable cells a path may run through (none of them in
+    a group). ``cost_at(flat)`` gives the positive cost of any cells, groups' and passable ones; a step
+    costs its length times the mean of its two cells' costs.
+
+    Each group is one node from the start, linked to every passable cell next to it by the cheapest of its
+    cells' steps to it: the graph is the passable cells plus one node per group, built with a few gathers
+    from ``labels_flat`` (no array of the grid's size), so a group of thousands of cells costs nothing.
+    One multi-source Dijkstra from all groups gives each cell its nearest group; each pair of groups whose
+    fronts meet has a cheapest contact; the contacts' minimum spanning tree is traced back through the
+    predecessors. Returns one (path, group a, group b) per tree edge: the path's passable cells, int64 flat,
+    from next to group a to next to group b. Groups that no path joins stay apart (a forest).
+    """
+    h, w = shape
+    cells = np.asarray(cells, dtype=np.int64)
+    n = cells.size
+    n_g = int(group_of_label.max(initial=-1)) + 1
+    if n_g < 2 or n == 0:
+        return []
+    rows, cols = cells // w, cells % w
+    cost = np.asarray(cost_at(cells), dtype=np.float64)
+    # Steps between passable cells (the forward half of each cell's neighbourhood).
+    ea, eb, ew = [], [], []
+    for dr, dc in _FORWARD:
+        inside = np.flatnonzero((rows + dr < h) & (cols + dc >= 0) & (cols + dc < w))
+        nb = cells[inside] + (dr * w + dc)
+        j = np.minimum(np.searchsorted(cells, nb), n - 1)
+        hit = cells[j] == nb
+        a, b = inside[hit], j[hit]
+        ea.append(a)
+        eb.append(b)
+        ew.append((SQRT2 if dr and dc else 1.0) * 0.5 * (cost[a] + cost[b]))
+    # Steps from passable cells into groups: the cheapest per (cell, group).
+    ga, gg, gw = [], [], []
+    for dr, dc in _AROUND:
+        inside = np.flatnonzero((rows + dr >= 0) & (rows + dr < h) & (cols + dc >= 0) & (cols + dc < w))
+        nb = cells[inside] + (dr * w + dc)
+        grp = group_of_label[labels_flat[nb]]
+        found = grp >= 0
+        a, nb, grp = inside[found], nb[found], grp[found]
+        ga.append(a)
+        gg.append(grp)
+        gw.append((SQRT2 if dr and dc else 1.0) * 0.5 * (cost[a] + cost_at(nb)))
+    a_dd, b_dd, w_dd = np.concatenate(ea), np.concatenate(eb), np.concatenate(ew)
+    a_g, g_g, w_g = np.concatenate(ga), np.concatenate(gg).astype(np.int64), np.concatenate(gw)
+    best = _first_per_key(a_g * n_g + g_g, w_g)
+    a_g, g_g, w_g = a_g[best], g_g[best], w_g[best]
+    total = n + n_g
+    graph = coo_matrix(
+        (np.concatenate([w_dd, w_g]), (np.concatenate([a_dd, a_g]), np.concatenate([b_dd, n + g_g]))),
+        shape=(total, total),
+    ).tocsr()
+    dist, pred, origin = dijkstra(
+        graph, directed=False, indices=n + np.arange(n_g), min_only=True, return_predecessors=True
+    )
+    # Contacts: a step between two cells reached from different groups, or from a cell into a group
+    # other than its own.
+    o_a, o_b = origin[a_dd], origin[b_dd]
+    dd = np.flatnonzero((o_a >= 0) & (o_b >= 0) & (o_a != o_b))
+    o_g = origin[a_g]
+    dg = np.flatnonzero((o_g >= 0) & (o_g != n + g_g))
+    side_a = np.concatenate([a_dd[dd], a_g[dg]])
+    side_b = np.concatenate([b_dd[dd], np.full(dg.size, -1, dtype=np.int64)])
+    grp_a = np.concatenate([o_a[dd] - n, o_g[dg] - n])
+    grp_b = np.concatenate([o_b[dd] - n, g_g[dg]])
+    c_cost = np.concatenate([dist[a_dd[dd]] + dist[b_dd[dd]] + w_dd[dd], dist[a_g[dg]] + w_g[dg]])
+    if c_cost.size == 0:
+        return []
+    lo, hi = np.minimum(grp_a, grp_b), np.maximum(grp_a, grp_b)
+    first = _first_per_key(lo * n_g + hi, c_cost)
+    pair_graph = coo_matrix((c_cost[first], (lo[first], hi[first])), shape=(n_g, n_g)).tocsr()
+    tree = minimum_spanning_tree(pair_graph).tocoo()
+    chosen = set(zip(tree.row.tolist(), tree.col.tolist(), strict=True))
+
+    def back(node: int) -> list[int]:
+        """Passable nodes from ``node`` back to the group its search started from (the group excluded)."""
+        out = []
+        while 0 <= node < n:
+            out.append(node)
+            node = int(pred[node])
+        return out
+
+    links = []
+    for k in first.tolist():
+        pair = (int(lo[k]), int(hi[k]))
+        if pair not in chosen:
+            continue
+        chosen.discard(pair)
+        nodes = back(int(side_a[k]))[::-1] + (back(int(side_b[k])) if side_b[k] >= 0 else [])
+        links.append((cells[np.asarray(nodes, dtype=np.int64)], int(grp_a[k]), int(grp_b[k])))
+    return links

@@ -2,21 +2,23 @@
 
 :func:`join_fragments` drops speckle and links the remaining 8-connected pieces of each free region by a
 minimum spanning tree of cheapest paths through the model's probabilities
-(:func:`companion.maps.gridpaths.spanning_paths_cells`: one multi-source Dijkstra over the candidate
-cells of all split regions at once, the cheapest contact between every two pieces whose fronts meet, their
-minimum spanning tree). Its work is proportional to the map only through a few labelling and threshold
-passes; the searches run on lists of candidate cells, never on arrays of the map's size.
+(:func:`companion.maps.gridpaths.spanning_paths_labelled`: the pieces are nodes of the graph from the
+start, one multi-source Dijkstra over the candidate cells between them, the cheapest contact between
+every two pieces whose fronts meet, their minimum spanning tree). The candidate cells are few: first the
+cells the model finds at all likely, then those near the loose ends where a gap opens towards a minor
+piece, then boxes around the minor pieces grown until their region is joined. Its work is proportional
+to the map only through a few labelling and threshold passes.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from companion.maps.gridpaths import spanning_paths_cells
+from companion.maps.gridpaths import spanning_paths_labelled
 
 __all__ = ["join_fragments"]
 
-_END_REACH_PX = 8  # the second pass also searches within this many cells (chessboard) of loose ends
+_END_REACH_PX = 8  # the band pass searches within this many cells (chessboard) of loose ends
 # The later passes search within this many cells of the pieces still apart (doubled until joined).
 _SEARCH_RADIUS_PX = 32
 _DILATE_MAX_PX = 64  # up to this radius the search area hugs the pieces (a dilation), beyond: their boxes
@@ -83,36 +85,41 @@ def join_fragments(
     # (a fraction of the regions' cells), then also near the pieces' loose ends (a gap opens between two
     # ends), then whole regions: each pass only for the regions still in pieces, the last two only
     # within a box around each piece but a region's largest (grown until the region is joined).
-    likely_mask = skel | (prob >= likely_prob)
-    ends = _loose_ends(skel)
+    likely = np.flatnonzero(prob.reshape(-1) >= likely_prob)
     prob_flat = prob.reshape(-1)
     free_flat = free.reshape(-1)
-    passes = [("likely", 0), ("band", _SEARCH_RADIUS_PX)]  # (stage, search radius around minor pieces)
+    s_lab_flat = s_lab.reshape(-1)
+    s_lab_flat[cells[speck[s_lab_flat[cells]]]] = 0  # dropped specks are passable cells now
+
+    def cost_at(flat: np.ndarray) -> np.ndarray:
+        return 1.0 - np.clip(prob_flat[flat].astype(np.float64), 0.0, 1.0) + 1e-3
+
+    # (stage, search radius): the likely cells, around loose ends, then around minor pieces
+    passes = [("likely", 0), ("band", _END_REACH_PX)]
     passes += [("region", _SEARCH_RADIUS_PX << k) for k in range(max(h, w).bit_length() + 1)]
     for stage, radius in passes:
         split = pieces > 1
         whole = False
+        active = np.flatnonzero(keep & split[comp_region])  # the labels of the pieces to join
         if stage == "likely":
-            domain = np.flatnonzero(likely_mask)
+            domain = likely
+        elif stage == "band":
+            domain = _band(skel, s_lab_flat, comp_region, active, likely, radius)
         else:
             around, whole = _around_minor_pieces(s_lab, comp_region, split, radius)
-            if stage == "band":
-                near = _near(ends[split[r_flat[ends]]], (h, w), _END_REACH_PX) | likely_mask
-                domain = np.flatnonzero(near & around)
-            else:
-                domain = np.flatnonzero(around)
-        domain = domain[split[r_flat[domain]] & free_flat[domain]]
-        s_lab_flat = s_lab.reshape(-1)
-        src = domain[s_flat[domain]]
-        src = src[keep[s_lab_flat[src]]]
-        cost = 1.0 - np.clip(prob_flat[domain].astype(np.float64), 0.0, 1.0) + 1e-3
-        groups = s_lab_flat[src]
-        paths = spanning_paths_cells((h, w), domain, src, groups, cell_cost=cost, corner_cutting=True)
-        for path in paths:
+            domain = np.flatnonzero(around)
+        domain = domain[free_flat[domain] & ~s_flat[domain]]
+        domain = domain[split[r_flat[domain]]]
+        group_of_label = np.full(len(comp_region), -1, dtype=np.int64)
+        group_of_label[active] = np.arange(active.size)
+        links = spanning_paths_labelled((h, w), domain, s_lab_flat, group_of_label, cost_at)
+        for path, a, _ in links:
             s_flat[path] = True
-        if _links_join_all(paths, s_lab_flat, np.flatnonzero(keep & split[comp_region]), comp_region):
+            s_lab_flat[path] = active[a]
+        if _links_join_all(links, active, comp_region):
             break  # every split region is one piece now: no labelling pass needed to know it
         s_lab, comp_region, pieces, _ = _pieces(skel, r_flat, n_r)
+        s_lab_flat = s_lab.reshape(-1)
         if pieces.max(initial=0) <= 1 or (stage == "region" and whole):
             break
         keep = pieces[comp_region] > 1
@@ -121,17 +128,18 @@ def join_fragments(
 
 
 def _links_join_all(
-    paths: list[np.ndarray], s_lab_flat: np.ndarray, pieces: np.ndarray, comp_region: np.ndarray
+    links: list[tuple[np.ndarray, int, int]], active: np.ndarray, comp_region: np.ndarray
 ) -> bool:
-    """Whether the links (flat paths from one piece's cell to another's) leave every region of ``pieces``
-    (labels) in one piece. False may also mean joined by touching, which only a labelling pass sees."""
+    """Whether the links (between groups: indices into ``active``, the pieces' labels) leave every
+    region of the active pieces in one piece. False may also mean joined by touching, which only a
+    labelling pass sees."""
     from scipy.cluster.hierarchy import DisjointSet
 
-    joined = DisjointSet(pieces.tolist())
-    for path in paths:
-        joined.merge(int(s_lab_flat[path[0]]), int(s_lab_flat[path[-1]]))
-    roots = np.array([joined[int(p)] for p in pieces.tolist()], dtype=np.int64)
-    region = comp_region[pieces]
+    joined = DisjointSet(range(active.size))
+    for _, a, b in links:
+        joined.merge(a, b)
+    roots = np.array([joined[i] for i in range(active.size)], dtype=np.int64)
+    region = comp_region[active]
     return len(set(zip(region.tolist(), roots.tolist(), strict=True))) == len(set(region.tolist()))
 
 
@@ -196,19 +204,82 @@ def _pieces(
     return s_lab, comp_region, np.bincount(comp_region[1:], minlength=n_r), sizes
 
 
-def _loose_ends(skel: np.ndarray) -> np.ndarray:
-    """Flat indices of the skeleton cells with at most one 8-neighbour in the skeleton."""
-    import cv2
+def _band(
+    skel: np.ndarray,
+    s_lab_flat: np.ndarray,
+    comp_region: np.ndarray,
+    active: np.ndarray,
+    likely: np.ndarray,
+    reach: int,
+) -> np.ndarray:
+    """Flat cells (sorted, unique) within ``reach`` (chessboard) of the loose ends where a gap may open
+    towards a minor piece (a split region's pieces but its largest): the ends of the active pieces
+    within 2 × reach + 1 of a minor piece, plus the ``likely`` cells."""
+    h, w = skel.shape
+    ends = _loose_ends(skel, active, s_lab_flat)
+    minor = _minor_labels(s_lab_flat, skel, comp_region, active)
+    is_minor = np.zeros(len(comp_region), dtype=bool)
+    is_minor[minor] = True
+    cells = np.flatnonzero(skel.reshape(-1))
+    near_minor = _near(cells[is_minor[s_lab_flat[cells]]], (h, w), 2 * reach + 1)
+    band = _boxes_mask((h, w), ends[near_minor.reshape(-1)[ends]], reach)
+    band.reshape(-1)[likely] = True
+    return np.flatnonzero(band)
 
-    neighbours = cv2.filter2D(skel.view(np.uint8), cv2.CV_8U, np.ones((3, 3), np.float32), borderType=0)
-    return np.flatnonzero(skel.reshape(-1) & (neighbours.reshape(-1) <= 2))
+
+def _minor_labels(
+    s_lab_flat: np.ndarray, skel: np.ndarray, comp_region: np.ndarray, active: np.ndarray
+) -> np.ndarray:
+    """The labels among ``active`` that are not their region's largest piece (ties: the higher label)."""
+    sizes = np.bincount(s_lab_flat[np.flatnonzero(skel.reshape(-1))], minlength=len(comp_region))
+    region = comp_region[active]
+    biggest = np.zeros(int(comp_region.max(initial=0)) + 1, dtype=np.int64)
+    by_size = active[np.argsort(sizes[active], kind="stable")]
+    biggest[comp_region[by_size]] = by_size  # the last write per region is its largest piece
+    return active[biggest[region] != active]
+
+
+def _boxes_mask(shape: tuple[int, int], cells: np.ndarray, reach: int) -> np.ndarray:
+    """Mask bool (H, W) of the cells within ``reach`` (chessboard) of the flat cells ``cells``."""
+    h, w = shape
+    mask = np.zeros(shape, dtype=bool)
+    for r, c in zip((cells // w).tolist(), (cells % w).tolist(), strict=True):
+        mask[max(r - reach, 0) : r + reach + 1, max(c - reach, 0) : c + reach + 1] = True
+    return mask
+
+
+def _loose_ends(skel: np.ndarray, labels: np.ndarray, s_lab_flat: np.ndarray) -> np.ndarray:
+    """Flat indices of the cells of the pieces ``labels`` with at most one 8-neighbour in the skeleton."""
+    h, w = skel.shape
+    is_label = np.zeros(int(s_lab_flat.max(initial=0)) + 1, dtype=bool)
+    is_label[labels] = True
+    cells = np.flatnonzero(skel.reshape(-1))
+    cells = cells[is_label[s_lab_flat[cells]]]
+    rows, cols = cells // w, cells % w
+    pad = np.zeros((h + 2, w + 2), dtype=np.uint8)
+    pad[1:-1, 1:-1] = skel
+    count = np.zeros(cells.size, dtype=np.int64)
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            if dr or dc:
+                count += pad[rows + 1 + dr, cols + 1 + dc]
+    return cells[count <= 1]
 
 
 def _near(cells: np.ndarray, shape: tuple[int, int], reach: int) -> np.ndarray:
-    """Mask bool (H, W) of the cells within ``reach`` (chessboard) of the flat cells ``cells``."""
+    """Mask bool (H, W) of the cells within ``reach`` (chessboard) of the flat cells ``cells`` (the
+    dilation runs on their bounding box grown by ``reach`` only)."""
     import cv2
 
-    mask = np.zeros(shape, dtype=np.uint8)
-    mask.reshape(-1)[cells] = 1
+    h, w = shape
+    out = np.zeros(shape, dtype=bool)
+    if cells.size == 0:
+        return out
+    rows, cols = cells // w, cells % w
+    r0, r1 = max(int(rows.min()) - reach, 0), min(int(rows.max()) + reach + 1, h)
+    c0, c1 = max(int(cols.min()) - reach, 0), min(int(cols.max()) + reach + 1, w)
+    mask = np.zeros((r1 - r0, c1 - c0), dtype=np.uint8)
+    mask[rows - r0, cols - c0] = 1
     side = 2 * reach + 1
-    return cv2.dilate(mask, np.ones((side, side), np.uint8)).view(bool)
+    out[r0:r1, c0:c1] = cv2.dilate(mask, np.ones((side, side), np.uint8), borderValue=0).view(bool)
+    return out

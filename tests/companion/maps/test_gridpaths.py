@@ -16,7 +16,7 @@ from companion.maps.gridpaths import (
     nearest_path,
     shortest_path,
     spanning_paths,
-    spanning_paths_cells,
+    spanning_paths_labelled,
 )
 
 SQRT2 = math.sqrt(2.0)
@@ -181,19 +181,36 @@ def test_spanning_paths_weigh_the_minimum_spanning_tree(weighted: bool) -> None:
             assert not inner & set(member)  # a link stops at the first source it meets
 
 
-def test_spanning_paths_cells_with_corner_cutting() -> None:
-    free = grid("..###", "..###", "##...", "##...")  # two blocks that touch only at a diagonal pinch
-    w = free.shape[1]
-    sources = np.array([0 * w + 0, 3 * w + 4])
-    groups = np.array([1, 2])
-    cells = np.flatnonzero(free)
-    assert spanning_paths_cells(free.shape, cells, sources, groups) == []
-    paths = spanning_paths_cells(free.shape, cells, sources, groups, corner_cutting=True)
-    assert len(paths) == 1
-    rc = np.stack([paths[0] // w, paths[0] % w], axis=1)
-    assert_steps_valid(free, rc, corner_cutting=True)
-    assert tuple(rc[0]) == (0, 0) and tuple(rc[-1]) == (3, 4)
-    assert path_cost(rc) == pytest.approx(3 * SQRT2 + 1)  # (0,0) (1,1) (2,2) (3,3) (3,4)
+def test_spanning_paths_labelled_joins_label_groups_by_the_cheapest_tree() -> None:
+    # Three groups (labels 1, 2, 3) in one corridor row; label 4 is not a group. Cells cost 1 except a
+    # cheap detour through row 0 between groups 1 and 2.
+    free = grid(
+        "..........",
+        "1..2...3.4",
+        "..........",
+    )
+    h, w = free.shape
+    text = ["..........", "1..2...3.4", ".........."]
+    labels = np.array([[int(ch) if ch.isdigit() else 0 for ch in row] for row in text]).reshape(-1)
+    group_of_label = np.array([-1, 0, 1, 2, -1])
+    cells = np.flatnonzero((labels == 0) | (labels == 4))
+    cost = np.ones(h * w)
+    cost[[1, 2]] = 0.01  # (0, 1), (0, 2): the cheap way from group 1 to group 2
+
+    links = spanning_paths_labelled((h, w), cells, labels, group_of_label, lambda flat: cost[flat])
+    assert len(links) == 2  # a tree over three groups
+    pairs = {tuple(sorted((a, b))) for _, a, b in links}
+    assert pairs == {(0, 1), (1, 2)}
+    for path, a, b in links:
+        rc = np.stack([path // w, path % w], axis=1)
+        assert set(labels[path].tolist()) <= {0, 4}  # paths run through passable cells only
+        assert_steps_valid(np.ones((h, w), dtype=bool), rc, corner_cutting=True)
+        if {a, b} == {0, 1}:
+            assert set(rc[:, 0].tolist()) == {0}  # the cheap row-0 detour, not the straight row 1
+    # No passable cell: nothing to join; fewer than two groups: nothing to join.
+    assert spanning_paths_labelled((h, w), cells[:0], labels, group_of_label, lambda f: cost[f]) == []
+    one = np.array([-1, 0, -1, -1, -1])
+    assert spanning_paths_labelled((h, w), cells, labels, one, lambda f: cost[f]) == []
 
 
 def test_links_nearest_and_cheapest() -> None:

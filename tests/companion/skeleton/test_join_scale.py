@@ -214,13 +214,13 @@ def test_join_searches_a_small_part_of_a_large_map(monkeypatch: pytest.MonkeyPat
     """On a 512² map tiled from 64 dungeons (with many split regions), no pass searches more than a tenth
     of the map: the searches run on candidate cells, not on the map."""
     sizes = []
-    kernel = join_module.spanning_paths_cells
+    kernel = join_module.spanning_paths_labelled
 
     def recording(shape, cells, *args, **kwargs):
         sizes.append(len(cells))
         return kernel(shape, cells, *args, **kwargs)
 
-    monkeypatch.setattr(join_module, "spanning_paths_cells", recording)
+    monkeypatch.setattr(join_module, "spanning_paths_labelled", recording)
     free = _tiled(8, 97) == 0
     prob = get_skeletonizer("skelunet").probability(free)
     skel = (prob >= 0.5) & free & (np.random.default_rng(98).random(free.shape) >= 0.2)
