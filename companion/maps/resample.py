@@ -40,8 +40,13 @@ def _box_counts(
     mask: np.ndarray, r0: np.ndarray, r1: np.ndarray, c0: np.ndarray, c1: np.ndarray
 ) -> np.ndarray:
     """Number of True cells of ``mask`` in every box [r0[i]:r1[i], c0[j]:c1[j]], shape (len(r0), len(c0))."""
-    s = np.zeros((mask.shape[0] + 1, mask.shape[1] + 1), dtype=np.int64)
-    np.cumsum(np.cumsum(mask, axis=0, dtype=np.int64), axis=1, out=s[1:, 1:])
+    import cv2
+
+    if mask.size < 2**31:  # OpenCV's integral image (int32 sums): one compiled pass
+        s = cv2.integral(np.ascontiguousarray(mask, dtype=np.uint8))
+    else:
+        s = np.zeros((mask.shape[0] + 1, mask.shape[1] + 1), dtype=np.int64)
+        np.cumsum(np.cumsum(mask, axis=0, dtype=np.int64), axis=1, out=s[1:, 1:])
     r0, r1 = r0[:, None], r1[:, None]
     c0, c1 = c0[None, :], c1[None, :]
     return np.asarray(s[r1, c1] - s[r0, c1] - s[r1, c0] + s[r0, c0])
@@ -84,8 +89,12 @@ def resample(grid: OccupancyGrid, resolution_m: float) -> OccupancyGrid:
     r0, r1, r_out = _spans(grid.shape[0], ratio)
     c0, c1, c_out = _spans(grid.shape[1], ratio)
     outside = r_out[:, None] | c_out[None, :]
-    free_dst = (_box_counts(blocked, r0, r1, c0, c1) == 0) & ~outside
-    obstacle_dst = _box_counts(known_obstacle, r0, r1, c0, c1) > 0
+    blocked_count = _box_counts(blocked, r0, r1, c0, c1)
+    free_dst = (blocked_count == 0) & ~outside
+    if known_obstacle is blocked:
+        obstacle_dst = blocked_count > 0
+    else:
+        obstacle_dst = _box_counts(known_obstacle, r0, r1, c0, c1) > 0
     unknown_dst = ~free_dst & ~obstacle_dst
 
     has_unknown = grid.unknown is not None or bool(outside.any())
