@@ -3,10 +3,11 @@
 Wherever a free region holds more than one roadmap component, the components are joined: first by the
 shortest collision-free straight bridges between their vertices (Kruskal over candidate pairs from a KD-tree,
 shortest first), then, for components that no straight segment can join (around a corner), by grid paths
-whose cells become vertices: one multi-source shortest-path pass over the region
-(:func:`companion.maps.gridpaths.spanning_paths`, 8-connected, no corner cutting) gives each cell its
-nearest vertex, and a minimum spanning tree of the cheapest contacts between the components' fronts picks
-the paths. A free region without any vertex gets
+whose cells become vertices, in Borůvka rounds: one multi-source shortest-path pass
+(:func:`companion.maps.gridpaths.spanning_paths`, 8-connected, no corner cutting) within a box around the
+components but the largest gives each cell its nearest vertex, and every component takes its cheapest
+contact with another's front; the box grows when a component finds none in it (or a round joins nothing).
+A free region without any vertex gets
 one at its most open cell (the maximum of the distance transform). Afterwards every free region holds
 exactly one component, so every query whose start and goal share a free region has a path.
 """
@@ -25,12 +26,9 @@ from companion.roadmap.components import component_ids
 __all__ = ["repair_roadmap"]
 
 _CANDIDATES_PER_VERTEX = 8
-# Grid bridges are first searched within this many cells of the components to be joined (doubled until
-# they are joined): a bridge is short next to the region it crosses.
+# Grid bridges are first searched within this many cells of the components to be joined (doubled while a
+# component finds no other within it): a bridge is short next to the region it crosses.
 _BRIDGE_RADIUS_PX = 32
-# Up to this many components, a round adds only the cheapest link of all (greedy, so the next round's
-# links may end on its cells); more, each component's cheapest link (Borůvka: few rounds).
-_ONE_LINK_MAX_COMPONENTS = 32
 
 
 def repair_roadmap(
@@ -119,10 +117,9 @@ def repair_roadmap(
         while True:
             passable, whole = _bridge_domain(in_region, local, roots, radius)
             inside = passable[local[:, 0], local[:, 1]]
-            many = np.unique(roots[inside]).size > _ONE_LINK_MAX_COMPONENTS
-            paths = spanning_paths(
-                passable, local[inside], roots[inside], links="nearest" if many else "cheapest"
-            )
+            before = np.unique(roots).size
+            minor = np.unique(roots[inside]).size - 1  # the components that have to reach another
+            paths = spanning_paths(passable, local[inside], roots[inside], links="nearest")
             for path in paths:
                 cells = path + (rs, cs)
                 ids = vertex_at[cells[:, 0], cells[:, 1]]
@@ -143,9 +140,10 @@ def repair_roadmap(
                 new_edges.extend((a, b) for a, b in steps.tolist())
                 report["grid_bridges"] += 1
             roots = _roots(joined, names, region_labels)
-            if np.all(roots == roots[0]) or (whole and not paths):
+            after = np.unique(roots).size
+            if after == 1 or (whole and after == before):
                 break
-            if not paths:
+            if len(paths) < minor or after == before:  # some found no other within reach: farther
                 radius *= 2
     all_edges = np.concatenate([e_arr, np.asarray(new_edges, dtype=np.int64).reshape(-1, 2)])
     v_all = np.concatenate([v_arr, *added]) if added else v_arr

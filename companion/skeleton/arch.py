@@ -222,6 +222,24 @@ ARCHITECTURES: dict[str, Arch] = {
         top_dilated=True,
         inputs=("free", "dist_l1", "dist_chessboard"),
     ),
+    "skelunet-h16": FoldUnetArch(
+        name="skelunet-h16",
+        widths=(16, 16, 32),
+        convs=(0, 2, 2),
+        top_convs=2,
+        head_hidden=16,
+        top_dilated=True,
+        inputs=("free", "dist_l1", "dist_chessboard"),
+    ),
+    "skelunet-h16t1": FoldUnetArch(
+        name="skelunet-h16t1",
+        widths=(16, 16, 32),
+        convs=(0, 2, 2),
+        top_convs=1,
+        head_hidden=16,
+        top_dilated=True,
+        inputs=("free", "dist_l1", "dist_chessboard"),
+    ),
 }
 
 
