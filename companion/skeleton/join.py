@@ -75,10 +75,11 @@ def join_fragments(
     speck[largest[comp_region[1:]]] = False
     speck[0] = False
     cells = np.flatnonzero(s_flat)
-    s_flat[cells[speck[s_lab.reshape(-1)[cells]]]] = False
-    keep = multi & ~speck
-    keep[0] = False
-    pieces = np.bincount(comp_region[keep], minlength=n_r)
+    dropped = speck[s_lab.reshape(-1)[cells]]
+    s_flat[cells[dropped]] = False
+    alive = multi & ~speck  # the labels of the pieces still to join (a joined set keeps one label)
+    alive[0] = False
+    pieces = np.bincount(comp_region[alive], minlength=n_r)
     if pieces.max(initial=0) <= 1:
         return skel
     # Search first through the cells the model finds at all likely, where the joins nearly always run
@@ -89,7 +90,8 @@ def join_fragments(
     prob_flat = prob.reshape(-1)
     free_flat = free.reshape(-1)
     s_lab_flat = s_lab.reshape(-1)
-    s_lab_flat[cells[speck[s_lab_flat[cells]]]] = 0  # dropped specks are passable cells now
+    s_lab_flat[cells[dropped]] = 0  # dropped specks are passable cells now
+    cells = cells[~dropped]  # the skeleton's cells, kept up to date (no labelling pass after the first)
 
     def cost_at(flat: np.ndarray) -> np.ndarray:
         return 1.0 - np.clip(prob_flat[flat].astype(np.float64), 0.0, 1.0) + 1e-3
@@ -100,62 +102,85 @@ def join_fragments(
     for stage, radius in passes:
         split = pieces > 1
         whole = False
-        active = np.flatnonzero(keep & split[comp_region])  # the labels of the pieces to join
+        active = np.flatnonzero(alive & split[comp_region])  # the labels of the pieces to join
         if stage == "likely":
             domain = likely
         elif stage == "band":
-            domain = _band(skel, s_lab_flat, comp_region, active, likely, radius)
+            domain = _band(skel, cells, s_lab_flat, comp_region, active, likely, radius)
         else:
-            around, whole = _around_minor_pieces(s_lab, comp_region, split, radius)
+            around, whole = _around_minor_pieces((h, w), cells, s_lab_flat, comp_region, active, radius)
             domain = np.flatnonzero(around)
         domain = domain[free_flat[domain] & ~s_flat[domain]]
         domain = domain[split[r_flat[domain]]]
         group_of_label = np.full(len(comp_region), -1, dtype=np.int64)
         group_of_label[active] = np.arange(active.size)
         links = spanning_paths_labelled((h, w), domain, s_lab_flat, group_of_label, cost_at)
-        for path, a, _ in links:
-            s_flat[path] = True
-            s_lab_flat[path] = active[a]
-        if _links_join_all(links, active, comp_region):
-            break  # every split region is one piece now: no labelling pass needed to know it
-        s_lab, comp_region, pieces, _ = _pieces(skel, r_flat, n_r)
-        s_lab_flat = s_lab.reshape(-1)
+        if links:
+            cells = _add_links(links, active, s_flat, s_lab_flat, cells, alive, (h, w))
+            pieces = np.bincount(comp_region[alive], minlength=n_r)
         if pieces.max(initial=0) <= 1 or (stage == "region" and whole):
             break
-        keep = pieces[comp_region] > 1
-        keep[0] = False
     return skel
 
 
-def _links_join_all(
-    links: list[tuple[np.ndarray, int, int]], active: np.ndarray, comp_region: np.ndarray
-) -> bool:
-    """Whether the links (between groups: indices into ``active``, the pieces' labels) leave every
-    region of the active pieces in one piece. False may also mean joined by touching, which only a
-    labelling pass sees."""
+def _add_links(
+    links: list[tuple[np.ndarray, int, int]],
+    active: np.ndarray,
+    s_flat: np.ndarray,
+    s_lab_flat: np.ndarray,
+    cells: np.ndarray,
+    alive: np.ndarray,
+    shape: tuple[int, int],
+) -> np.ndarray:
+    """Add the links' cells to the skeleton and merge the pieces they join, in place: each joined set of
+    pieces keeps one label (the others' cells are relabelled, ``alive`` cleared for them); pieces that a
+    link's cell touches (8-neighbours) join too. Returns the skeleton's cells with the links' appended."""
     from scipy.cluster.hierarchy import DisjointSet
 
-    joined = DisjointSet(range(active.size))
-    for _, a, b in links:
-        joined.merge(a, b)
-    roots = np.array([joined[i] for i in range(active.size)], dtype=np.int64)
-    region = comp_region[active]
-    return len(set(zip(region.tolist(), roots.tolist(), strict=True))) == len(set(region.tolist()))
+    h, w = shape
+    joined = DisjointSet(active.tolist())
+    added = []
+    for path, a, b in links:
+        s_flat[path] = True
+        s_lab_flat[path] = active[a]
+        joined.merge(int(active[a]), int(active[b]))
+        added.append(path)
+    new = np.concatenate(added)
+    rows, cols = new // w, new % w
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            ok = (rows + dr >= 0) & (rows + dr < h) & (cols + dc >= 0) & (cols + dc < w)
+            nb = s_lab_flat[new[ok] + (dr * w + dc)]
+            own = s_lab_flat[new[ok]]
+            touch = (nb != own) & alive[nb]
+            for x, y in zip(own[touch].tolist(), nb[touch].tolist(), strict=True):
+                joined.merge(x, y)
+    root_of = np.arange(len(alive), dtype=s_lab_flat.dtype)
+    root_of[active] = [joined[int(x)] for x in active.tolist()]
+    cells = np.concatenate([cells, new])
+    s_lab_flat[cells] = root_of[s_lab_flat[cells]]
+    alive[active] = root_of[active] == active
+    return cells
 
 
 def _around_minor_pieces(
-    s_lab: np.ndarray, comp_region: np.ndarray, split: np.ndarray, radius: int
+    shape: tuple[int, int],
+    cells: np.ndarray,
+    s_lab_flat: np.ndarray,
+    comp_region: np.ndarray,
+    active: np.ndarray,
+    radius: int,
 ) -> tuple[np.ndarray, bool]:
     """Mask bool (H, W) of the cells within ``radius`` (chessboard; beyond ``_DILATE_MAX_PX`` the pieces'
-    bounding boxes grown by it) of every piece of a split region but the region's largest (the others
-    only have to reach it), and whether it is the whole grid."""
-    h, w = s_lab.shape
+    bounding boxes grown by it) of every one of the ``active`` pieces (labels) but its region's largest
+    (the others only have to reach it), and whether it is the whole grid. ``cells``: the skeleton's."""
+    h, w = shape
     if radius >= max(h, w):
         return np.ones((h, w), dtype=bool), True
-    flat = s_lab.reshape(-1)
-    cells = np.flatnonzero(flat)
-    piece = flat[cells]
-    cells, piece = cells[split[comp_region[piece]]], piece[split[comp_region[piece]]]
+    is_active = np.zeros(len(comp_region), dtype=bool)
+    is_active[active] = True
+    piece = s_lab_flat[cells]
+    cells, piece = cells[is_active[piece]], piece[is_active[piece]]
     mask = np.zeros((h, w), dtype=bool)
     if cells.size == 0:
         return mask, False
@@ -173,13 +198,9 @@ def _around_minor_pieces(
     biggest[region[by_size]] = label[by_size]  # the last write per region is its largest piece
     minor = np.flatnonzero(biggest[region] != label)
     if radius <= _DILATE_MAX_PX:  # the cells within radius of the minor pieces themselves
-        import cv2
-
         is_minor = np.zeros(int(piece.max()) + 1, dtype=bool)
         is_minor[label[minor]] = True
-        mask.reshape(-1)[cells[is_minor[piece]]] = True
-        side = 2 * radius + 1
-        return cv2.dilate(mask.view(np.uint8), np.ones((side, side), np.uint8)).view(bool), False
+        return _near(cells[is_minor[piece]], (h, w), radius), False
     for i in minor.tolist():  # wider: their bounding boxes grown by radius
         mask[
             max(int(r_lo[i]) - radius, 0) : int(r_hi[i]) + radius + 1,
@@ -206,6 +227,7 @@ def _pieces(
 
 def _band(
     skel: np.ndarray,
+    cells: np.ndarray,
     s_lab_flat: np.ndarray,
     comp_region: np.ndarray,
     active: np.ndarray,
@@ -216,11 +238,10 @@ def _band(
     towards a minor piece (a split region's pieces but its largest): the ends of the active pieces
     within 2 × reach + 1 of a minor piece, plus the ``likely`` cells."""
     h, w = skel.shape
-    ends = _loose_ends(skel, active, s_lab_flat)
-    minor = _minor_labels(s_lab_flat, skel, comp_region, active)
+    ends = _loose_ends(skel, cells, active, s_lab_flat)
+    minor = _minor_labels(s_lab_flat, cells, comp_region, active)
     is_minor = np.zeros(len(comp_region), dtype=bool)
     is_minor[minor] = True
-    cells = np.flatnonzero(skel.reshape(-1))
     near_minor = _near(cells[is_minor[s_lab_flat[cells]]], (h, w), 2 * reach + 1)
     band = _boxes_mask((h, w), ends[near_minor.reshape(-1)[ends]], reach)
     band.reshape(-1)[likely] = True
@@ -228,10 +249,11 @@ def _band(
 
 
 def _minor_labels(
-    s_lab_flat: np.ndarray, skel: np.ndarray, comp_region: np.ndarray, active: np.ndarray
+    s_lab_flat: np.ndarray, cells: np.ndarray, comp_region: np.ndarray, active: np.ndarray
 ) -> np.ndarray:
-    """The labels among ``active`` that are not their region's largest piece (ties: the higher label)."""
-    sizes = np.bincount(s_lab_flat[np.flatnonzero(skel.reshape(-1))], minlength=len(comp_region))
+    """The labels among ``active`` that are not their region's largest piece (ties: the higher label);
+    ``cells``: the skeleton's."""
+    sizes = np.bincount(s_lab_flat[cells], minlength=len(comp_region))
     region = comp_region[active]
     biggest = np.zeros(int(comp_region.max(initial=0)) + 1, dtype=np.int64)
     by_size = active[np.argsort(sizes[active], kind="stable")]
@@ -248,13 +270,16 @@ def _boxes_mask(shape: tuple[int, int], cells: np.ndarray, reach: int) -> np.nda
     return mask
 
 
-def _loose_ends(skel: np.ndarray, labels: np.ndarray, s_lab_flat: np.ndarray) -> np.ndarray:
-    """Flat indices of the cells of the pieces ``labels`` with at most one 8-neighbour in the skeleton."""
+def _loose_ends(
+    skel: np.ndarray, cells: np.ndarray, labels: np.ndarray, s_lab_flat: np.ndarray
+) -> np.ndarray:
+    """Flat indices of the cells of the pieces ``labels`` with at most one 8-neighbour in the skeleton
+    (``cells``: the skeleton's)."""
     h, w = skel.shape
-    is_label = np.zeros(int(s_lab_flat.max(initial=0)) + 1, dtype=bool)
+    is_label = np.zeros(int(labels.max(initial=0)) + 1, dtype=bool)
     is_label[labels] = True
-    cells = np.flatnonzero(skel.reshape(-1))
-    cells = cells[is_label[s_lab_flat[cells]]]
+    lab = s_lab_flat[cells]
+    cells = cells[(lab < is_label.size) & is_label[np.minimum(lab, is_label.size - 1)]]
     rows, cols = cells // w, cells % w
     pad = np.zeros((h + 2, w + 2), dtype=np.uint8)
     pad[1:-1, 1:-1] = skel
