@@ -1,6 +1,6 @@
 """Skeleton benchmark: SkelUnet (onnxruntime, batch 1) against scikit-image's and OpenCV's Zhang-Suen.
 
-All methods run in the same process on the same generated dungeons at 64², 256² and 1024². The larger maps
+All methods run in the same process on the same generated dungeons at 64² and on 256² to 2048² mosaics. The larger maps
 keep the paper's scale (0.125 m/cell, rooms of 16–30 cells, corridors 7–13), as a larger building would:
 they are mosaics of (size/64)² independent 64² dungeons (1024²: 16 × 16 tiles), whose free space joins
 across the tile seams: the network's own regime (no region is wider than its validity range, so nothing
@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-SIZES = (64, 256, 1024)
+SIZES = (64, 256, 512, 1024, 2048)
 
 
 def _mosaics(n_maps: int, size: int, seed: int) -> np.ndarray:

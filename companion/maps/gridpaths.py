@@ -186,6 +186,15 @@ def _csr(weight: np.ndarray, indices: np.ndarray, indptr: np.ndarray, n: int) ->
     )
 
 
+def _csr_from_edges(rows: np.ndarray, cols: np.ndarray, weight: np.ndarray, n: int) -> csr_matrix:
+    """An (n, n) CSR matrix of distinct (row, col) entries, built by one stable sort of the rows (no
+    COO matrix: scipy's checks cost more than the sort on the small graphs of a fragment join)."""
+    order = np.argsort(rows, kind="stable")
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
+    return _csr(weight[order], cols[order], indptr, n)
+
+
 def _box(mask: np.ndarray, margin: int = 1) -> tuple[slice, slice]:
     """Bounding box of the True cells of ``mask``, grown by ``margin`` and clipped to it."""
     rows = np.flatnonzero(mask.any(axis=1))
@@ -538,11 +547,9 @@ def spanning_paths_labelled(
     a_g, g_g, w_g = np.concatenate(ga), np.concatenate(gg).astype(np.int64), np.concatenate(gw)
     best = _first_per_key(a_g * n_g + g_g, w_g)
     a_g, g_g, w_g = a_g[best], g_g[best], w_g[best]
-    total = n + n_g
-    graph = coo_matrix(
-        (np.concatenate([w_dd, w_g]), (np.concatenate([a_dd, a_g]), np.concatenate([b_dd, n + g_g]))),
-        shape=(total, total),
-    ).tocsr()
+    graph = _csr_from_edges(
+        np.concatenate([a_dd, a_g]), np.concatenate([b_dd, n + g_g]), np.concatenate([w_dd, w_g]), n + n_g
+    )
     dist, pred, origin = dijkstra(
         graph, directed=False, indices=n + np.arange(n_g), min_only=True, return_predecessors=True
     )
@@ -561,9 +568,9 @@ def spanning_paths_labelled(
         return []
     lo, hi = np.minimum(grp_a, grp_b), np.maximum(grp_a, grp_b)
     first = _first_per_key(lo * n_g + hi, c_cost)
-    pair_graph = coo_matrix((c_cost[first], (lo[first], hi[first])), shape=(n_g, n_g)).tocsr()
-    tree = minimum_spanning_tree(pair_graph).tocoo()
-    chosen = set(zip(tree.row.tolist(), tree.col.tolist(), strict=True))
+    tree = minimum_spanning_tree(_csr_from_edges(lo[first], hi[first], c_cost[first], n_g))
+    tree_rows = np.repeat(np.arange(n_g), np.diff(tree.indptr))
+    chosen = set(zip(tree_rows.tolist(), tree.indices.tolist(), strict=True))
 
     def back(node: int) -> list[int]:
         """Passable nodes from ``node`` back to the group its search started from (the group excluded)."""

@@ -147,14 +147,13 @@ def _add_links(
         added.append(path)
     new = np.concatenate(added)
     rows, cols = new // w, new % w
-    for dr in (-1, 0, 1):
-        for dc in (-1, 0, 1):
-            ok = (rows + dr >= 0) & (rows + dr < h) & (cols + dc >= 0) & (cols + dc < w)
-            nb = s_lab_flat[new[ok] + (dr * w + dc)]
-            own = s_lab_flat[new[ok]]
-            touch = (nb != own) & alive[nb]
-            for x, y in zip(own[touch].tolist(), nb[touch].tolist(), strict=True):
-                joined.merge(x, y)
+    own = s_lab_flat[new]
+    for dr, dc in ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)):
+        ok = np.flatnonzero((rows + dr >= 0) & (rows + dr < h) & (cols + dc >= 0) & (cols + dc < w))
+        nb = s_lab_flat[new[ok] + (dr * w + dc)]
+        touch = (nb != own[ok]) & alive[nb]
+        for x, y in zip(own[ok][touch].tolist(), nb[touch].tolist(), strict=True):
+            joined.merge(x, y)
     root_of = np.arange(len(alive), dtype=s_lab_flat.dtype)
     root_of[active] = [joined[int(x)] for x in active.tolist()]
     cells = np.concatenate([cells, new])
