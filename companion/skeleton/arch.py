@@ -222,24 +222,6 @@ ARCHITECTURES: dict[str, Arch] = {
         top_dilated=True,
         inputs=("free", "dist_l1", "dist_chessboard"),
     ),
-    "skelunet-h16": FoldUnetArch(
-        name="skelunet-h16",
-        widths=(16, 16, 32),
-        convs=(0, 2, 2),
-        top_convs=2,
-        head_hidden=16,
-        top_dilated=True,
-        inputs=("free", "dist_l1", "dist_chessboard"),
-    ),
-    "skelunet-h32": FoldUnetArch(
-        name="skelunet-h32",
-        widths=(16, 16, 32),
-        convs=(0, 2, 2),
-        top_convs=2,
-        head_hidden=32,
-        top_dilated=True,
-        inputs=("free", "dist_l1", "dist_chessboard"),
-    ),
 }
 
 
