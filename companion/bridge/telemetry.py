@@ -59,6 +59,10 @@ class TelemetryBridge:
         self._frame: MapFrame | None = None
         self._home: tuple[float, float, float] | None = None  # lat, lon, alt_msl_m
         self._lock = threading.Lock()
+        # Puts and close() exclude each other: zenoh refuses a put on a publisher being undeclared
+        # ("already mutably borrowed"), which a SIGTERM during a telemetry burst used to raise.
+        self._pub_lock = threading.Lock()
+        self._closed = False
         self.published = {"pose": 0, "status": 0}
         link.add_listener(self._on_message)
 
@@ -71,11 +75,16 @@ class TelemetryBridge:
     def _on_message(self, msg: Any) -> None:
         t = msg.get_type()
         if t == "GLOBAL_POSITION_INT":
-            self._pose.put(self.pose_payload(msg))
-            self.published["pose"] += 1
+            self._put(self._pose, self.pose_payload(msg), "pose")
         elif t == "HEARTBEAT" and msg.get_srcComponent() == self.link.target_component:
-            self._status.put(self.status_payload(msg))
-            self.published["status"] += 1
+            self._put(self._status, self.status_payload(msg), "status")
+
+    def _put(self, pub: Any, payload: bytes, what: str) -> None:
+        with self._pub_lock:
+            if self._closed:
+                return
+            pub.put(payload)
+        self.published[what] += 1
 
     def pose_payload(self, gp: Any) -> bytes:
         lat, lon = gp.lat / 1e7, gp.lon / 1e7
@@ -161,8 +170,12 @@ class TelemetryBridge:
         return encode(STATUS_SCHEMA, self.keys.vehicle_id, body)
 
     def close(self) -> None:
-        for pub in (self._pose, self._status):
-            try:
-                pub.undeclare()
-            except Exception:  # the session may be closed already
-                pass
+        """Stop publishing (no put runs after this returns) and undeclare the publishers."""
+        self.link.remove_listener(self._on_message)
+        with self._pub_lock:
+            self._closed = True
+            for pub in (self._pose, self._status):
+                try:
+                    pub.undeclare()
+                except Exception:  # the session may be closed already
+                    pass

@@ -283,6 +283,11 @@ class MavLink:
         """Call ``fn(msg)`` on the receive thread for every message of the vehicle (keep it short)."""
         self._listeners.append(fn)
 
+    def remove_listener(self, fn: Callable[[Any], None]) -> None:
+        """Stop calling ``fn`` (a call already under way on the receive thread may still finish)."""
+        with contextlib.suppress(ValueError):
+            self._listeners.remove(fn)
+
     @contextlib.contextmanager
     def subscription(
         self, types: Iterable[str], *, handler: Callable[[Any], None] | None = None
