@@ -7,7 +7,8 @@ Prints Markdown tables of medians with ratios to peers measured in the same run:
   (``skeletonize(method="zhang")``) of the same grid, on two stand-ins of navigation2's maps (the depot,
   604 × 307 at 0.05 m, and the warehouse, 1674 × 1006 at 0.03 m; the nav2 maps themselves are not shipped:
   the stand-ins tile the project's indoor maps and upsample them to that size and cell) and on the shared
-  ROS and MovingAI maps at native size;
+  ROS and MovingAI maps at native size, and on a 1024² map tiled from 16 × 16 paper-style dungeons (the
+  network's own regime);
 * the fragment join (``join_fragments``) against the network's forward pass on a 1024² map tiled from
   16 × 16 paper-style 64² dungeons;
 * grid A* (``grid_astar``) against pyastar2d (C++) and the pure-Python A* this project used before, on
@@ -209,6 +210,8 @@ def main(argv: list[str] | None = None) -> int:
         }
         if not args.quick:
             grids.update(shared_maps())
+        # The network's own regime (paper-scale rooms, no region falls back to Zhang-Suen).
+        grids["tiled 16×16 dungeons 1024²"] = tiled_dungeons(16, args.seed)
         builds = {}
         for name, g in grids.items():
             print(f"build {name} {g.shape}", file=sys.stderr, flush=True)

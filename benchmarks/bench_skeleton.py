@@ -1,10 +1,10 @@
 """Skeleton benchmark: SkelUnet (onnxruntime, batch 1) against scikit-image's and OpenCV's Zhang-Suen.
 
-All methods run in the same process on the same generated dungeons at 64² and on 256² to 2048² mosaics. The larger maps
-keep the paper's scale (0.125 m/cell, rooms of 16–30 cells, corridors 7–13), as a larger building would:
-they are mosaics of (size/64)² independent 64² dungeons (1024²: 16 × 16 tiles), whose free space joins
-across the tile seams: the network's own regime (no region is wider than its validity range, so nothing
-falls back to Zhang-Suen; the ``fallback`` column counts such regions and must read 0).
+All methods run in the same process on the same generated dungeons at 64² and on 256² to 2048² mosaics. The
+larger maps keep the paper's scale (0.125 m/cell, rooms of 16–30 cells, corridors 7–13), as a larger
+building would: they are mosaics of (size/64)² independent 64² dungeons (1024²: 16 × 16 tiles), whose free
+space joins across the tile seams: the network's own regime (no region is wider than its validity range, so
+nothing falls back to Zhang-Suen; the ``fallback`` column counts such regions and must read 0).
 
 Timing: every method is called once per round, the methods interleaved, so that load from other processes
 on a shared machine hits all of them alike; each cell is the median over rounds and maps, in milliseconds.
