@@ -17,6 +17,7 @@ from scipy.spatial import cKDTree
 from tqdm import tqdm
 
 from companion.errors import InputError
+from companion.maps.arrays import unique_sorted
 from companion.maps.grid import OccupancyGrid
 from companion.roadmap.collision import segments_collide
 from companion.roadmap.graph import Roadmap
@@ -72,7 +73,7 @@ def roadmap_coverage(free: np.ndarray, vertices_rc: np.ndarray, radius_cells: fl
         p0 = cells[ci][:, ::-1]
         p1 = v[cand[ci, cj]][:, ::-1]
         hit = segments_collide(blocked, p0, p1)
-        seen[np.unique(ci[~hit])] = True
+        seen[unique_sorted(ci[~hit])] = True
     covered[cells[seen, 0], cells[seen, 1]] = True
     return covered
 

@@ -37,6 +37,8 @@ import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
+from companion.maps.arrays import unique_sorted
+
 __all__ = [
     "GridGraph",
     "grid_graph",
@@ -246,7 +248,7 @@ def spanning_paths(
         join stay apart (a forest).
     """
     src_rc = np.asarray(sources_rc, dtype=np.int64).reshape(-1, 2)
-    if np.unique(np.asarray(groups)).size < 2:
+    if unique_sorted(np.asarray(groups)).size < 2:
         return []
     ok = np.asarray(passable, dtype=bool)
     h, w = ok.shape

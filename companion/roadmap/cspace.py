@@ -32,6 +32,7 @@ import numpy as np
 from scipy import ndimage
 
 from companion.errors import InputError, NoPathError
+from companion.maps.arrays import unique_sorted
 from companion.maps.grid import OccupancyGrid
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.roadmap.grid_astar import grid_astar
@@ -347,7 +348,7 @@ class RobotSpace:
         assert self.clearance_px is not None
         d = self.clearance_px
         top = min(float(d[start_rc]), float(d[goal_rc]))
-        vals = np.unique(d[region & (d <= top)])
+        vals = unique_sorted(d[region & (d <= top)])
         lo, hi = 0, len(vals) - 1  # joined at vals[lo] (the whole region); find the last joined value
         while lo < hi:
             mid = (lo + hi + 1) // 2

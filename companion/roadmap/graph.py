@@ -33,6 +33,7 @@ from companion.roadmap.polygons import obstacle_polygons
 
 if TYPE_CHECKING:
     import networkx as nx
+from companion.maps.arrays import unique_sorted
 from companion.roadmap.search import RoadmapSearch, astar_lists, reach_field_px, segment_in_free_discs
 
 __all__ = ["Roadmap", "RoadmapPath", "knn_edges", "check_query", "DEFAULT_K"]
@@ -59,7 +60,7 @@ def knn_edges(vertices_rc: np.ndarray, occupied: np.ndarray, k: int) -> tuple[np
     dst = nbr[:, 1:].reshape(-1)
     lo = np.minimum(src, dst)
     hi = np.maximum(src, dst)
-    key = np.unique(lo * n + hi)
+    key = unique_sorted(lo * n + hi)
     lo, hi = key // n, key % n
     pts = vertices_rc[:, ::-1]  # (x = col, y = row) for the collision kernel
     ok = ~segments_collide(occupied, pts[lo], pts[hi])

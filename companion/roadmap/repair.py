@@ -19,6 +19,7 @@ from scipy import ndimage
 from scipy.cluster.hierarchy import DisjointSet
 from scipy.spatial import cKDTree
 
+from companion.maps.arrays import unique_sorted
 from companion.maps.gridpaths import spanning_paths
 from companion.roadmap.collision import segments_collide
 from companion.roadmap.components import component_ids
@@ -67,7 +68,7 @@ def repair_roadmap(
         report["seeded_regions"] = int(missing.size)
     comp = component_ids(len(v_arr), e_arr)
     # Regions whose vertices span several components.
-    pairs = np.unique(region_of.astype(np.int64) * (len(v_arr) + 1) + comp)
+    pairs = unique_sorted(region_of.astype(np.int64) * (len(v_arr) + 1) + comp)
     regions, per_region = np.unique(pairs // (len(v_arr) + 1), return_counts=True)
     broken = regions[per_region > 1]
     if broken.size == 0:
@@ -97,7 +98,7 @@ def repair_roadmap(
         ok = ~segments_collide(occupied, xy[src], xy[dst]) if src.size else np.zeros(0, dtype=bool)
         # Kruskal over the components, shortest first.
         region_labels = comp[idx]
-        names = np.unique(region_labels)
+        names = unique_sorted(region_labels)
         joined = DisjointSet(names.tolist())
         for a, b in zip(src[ok].tolist(), dst[ok].tolist(), strict=True):
             if joined.merge(int(comp[a]), int(comp[b])):
@@ -117,8 +118,8 @@ def repair_roadmap(
         while True:
             passable, whole = _bridge_domain(in_region, local, roots, radius)
             inside = passable[local[:, 0], local[:, 1]]
-            before = np.unique(roots).size
-            minor = np.unique(roots[inside]).size - 1  # the components that have to reach another
+            before = unique_sorted(roots).size
+            minor = unique_sorted(roots[inside]).size - 1  # the components that have to reach another
             paths = spanning_paths(passable, local[inside], roots[inside], links="nearest")
             for path in paths:
                 cells = path + (rs, cs)
@@ -140,14 +141,14 @@ def repair_roadmap(
                 new_edges.extend((a, b) for a, b in steps.tolist())
                 report["grid_bridges"] += 1
             roots = _roots(joined, names, region_labels)
-            after = np.unique(roots).size
+            after = unique_sorted(roots).size
             if after == 1 or (whole and after == before):
                 break
             if len(paths) < minor or after == before:  # some found no other within reach: farther
                 radius *= 2
     all_edges = np.concatenate([e_arr, np.asarray(new_edges, dtype=np.int64).reshape(-1, 2)])
     v_all = np.concatenate([v_arr, *added]) if added else v_arr
-    key = np.unique(all_edges[:, 0] * len(v_all) + all_edges[:, 1])
+    key = unique_sorted(all_edges[:, 0] * len(v_all) + all_edges[:, 1])
     return v_all, np.stack([key // len(v_all), key % len(v_all)], axis=1), report
 
 

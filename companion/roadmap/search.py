@@ -39,6 +39,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from companion.errors import NoPathError
+from companion.maps.arrays import unique_sorted
 from companion.roadmap.costs import check_clearance_weight, path_cost
 
 __all__ = [
@@ -213,7 +214,7 @@ class RoadmapSearch:
             if self._edge_clearance is None:
                 raise ValueError("this search was built without edge clearances")
             clear = np.asarray(self._edge_clearance(), dtype=np.float64).reshape(-1)
-            self._levels = np.unique(clear)  # set first: another thread tests _arc_clear
+            self._levels = unique_sorted(clear)  # set first: another thread tests _arc_clear
             self._arc_clear = clear[self._arc_edge]
         assert self._levels is not None
         return self._arc_clear, self._levels
