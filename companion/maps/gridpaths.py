@@ -523,18 +523,22 @@ def spanning_paths_labelled(
         return []
     rows, cols = cells // w, cells % w
     cost = np.asarray(cost_at(cells), dtype=np.float64)
-    # Steps between passable cells (the forward half of each cell's neighbourhood).
+    # Steps between passable cells (the forward half of each cell's neighbourhood), looked up in a node
+    # index over the rows the cells span (one row of margin below).
+    base = int(rows[0]) * w
+    node_of = np.full((int(rows[-1]) - int(rows[0]) + 2) * w, -1, dtype=np.int32)
+    node_of[cells - base] = np.arange(n)
     ea, eb, ew = [], [], []
     for dr, dc in _FORWARD:
-        inside = np.flatnonzero((rows + dr < h) & (cols + dc >= 0) & (cols + dc < w))
-        nb = cells[inside] + (dr * w + dc)
-        j = np.minimum(np.searchsorted(cells, nb), n - 1)
-        hit = cells[j] == nb
+        inside = np.flatnonzero((cols + dc >= 0) & (cols + dc < w))
+        j = node_of[cells[inside] + (dr * w + dc - base)]
+        hit = j >= 0
         a, b = inside[hit], j[hit]
         ea.append(a)
         eb.append(b)
         ew.append((SQRT2 if dr and dc else 1.0) * 0.5 * (cost[a] + cost[b]))
-    # Steps from passable cells into groups: the cheapest per (cell, group).
+    # Steps from passable cells into groups (parallel ones kept: the search takes the cheapest, and so
+    # does the choice of contacts below).
     ga, gg, gw = [], [], []
     for dr, dc in _AROUND:
         inside = np.flatnonzero((rows + dr >= 0) & (rows + dr < h) & (cols + dc >= 0) & (cols + dc < w))
@@ -547,8 +551,6 @@ def spanning_paths_labelled(
         gw.append((SQRT2 if dr and dc else 1.0) * 0.5 * (cost[a] + cost_at(nb)))
     a_dd, b_dd, w_dd = np.concatenate(ea), np.concatenate(eb), np.concatenate(ew)
     a_g, g_g, w_g = np.concatenate(ga), np.concatenate(gg).astype(np.int64), np.concatenate(gw)
-    best = _first_per_key(a_g * n_g + g_g, w_g)
-    a_g, g_g, w_g = a_g[best], g_g[best], w_g[best]
     graph = _csr_from_edges(
         np.concatenate([a_dd, a_g]), np.concatenate([b_dd, n + g_g]), np.concatenate([w_dd, w_g]), n + n_g
     )
