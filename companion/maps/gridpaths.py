@@ -507,9 +507,10 @@ def spanning_paths_labelled(
     a group). ``cost_at(flat)`` gives the positive cost of any cells, groups' and passable ones; a step
     costs its length times the mean of its two cells' costs.
 
-    Each group is one node from the start, linked to every passable cell next to it by the cheapest of its
-    cells' steps to it: the graph is the passable cells plus one node per group, built with a few gathers
-    from ``labels_flat`` (no array of the grid's size), so a group of thousands of cells costs nothing.
+    Each group is one node from the start, linked to every passable cell next to it by each of its cells'
+    steps to it (parallel edges: the search and the contacts take the cheapest): the graph is the passable
+    cells plus one node per group, built with a few gathers from ``labels_flat`` and a node index over
+    the rows the cells span, so a group of thousands of cells costs nothing.
     One multi-source Dijkstra from all groups gives each cell its nearest group; each pair of groups whose
     fronts meet has a cheapest contact; the contacts' minimum spanning tree is traced back through the
     predecessors. Returns one (path, group a, group b) per tree edge: the path's passable cells, int64 flat,
