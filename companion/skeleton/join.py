@@ -39,8 +39,9 @@ def join_fragments(
     ``min_fragment_px`` cells are dropped (speckle; never a region's largest piece), and the rest are
     joined by a minimum spanning tree of cheapest 8-connected paths through free cells, a cell costing
     1 − prob (so the joins follow the model's own sub-threshold ridge). The search first runs only on
-    cells with prob >= ``likely_prob`` (plus the skeleton), then also within 8 cells of the pieces' loose
-    ends, and on a region's every cell only where both leave it in pieces. A free region without any
+    cells with prob >= ``likely_prob``, then also within 8 cells of the loose ends near a minor piece
+    (any but its region's largest), then on the cells within a growing radius of the minor pieces, up to
+    the whole region, only where the earlier passes leave it in pieces. A free region without any
     skeleton cell gets its most probable cell (Zhang-Suen never deletes a region entirely). Maps whose
     regions each hold one piece (nearly all) cost two labelling passes.
     """
@@ -83,9 +84,9 @@ def join_fragments(
     if pieces.max(initial=0) <= 1:
         return skel
     # Search first through the cells the model finds at all likely, where the joins nearly always run
-    # (a fraction of the regions' cells), then also near the pieces' loose ends (a gap opens between two
-    # ends), then whole regions: each pass only for the regions still in pieces, the last two only
-    # within a box around each piece but a region's largest (grown until the region is joined).
+    # (a fraction of the regions' cells), then also near the loose ends within reach of a minor piece (a
+    # gap opens between two ends), then around the minor pieces, the radius doubled until the region is
+    # joined: each pass only for the regions still in pieces.
     likely = np.flatnonzero(prob.reshape(-1) >= likely_prob)
     prob_flat = prob.reshape(-1)
     free_flat = free.reshape(-1)
