@@ -55,6 +55,7 @@ SQRT2 = math.sqrt(2.0)
 _FORWARD = ((0, 1), (1, -1), (1, 0), (1, 1))
 _SPARSE_SHARE = 8  # a graph from the cell list when the cells fill less than 1/8 of their box
 _GROWTH = 2.0  # bound growth per retry of nearest_path / shortest_path
+_PY_KRUSKAL_MAX_PAIRS = 256  # up to this many candidate links, the spanning tree in plain Python
 
 
 @dataclass(frozen=True)
@@ -186,6 +187,31 @@ def _csr(weight: np.ndarray, indices: np.ndarray, indptr: np.ndarray, n: int) ->
         ),
         shape=(n, n),
     )
+
+
+def _tree_pairs(lo: np.ndarray, hi: np.ndarray, cost: np.ndarray, n: int) -> set[tuple[int, int]]:
+    """The (lo, hi) pairs of a minimum spanning forest of the distinct pairs' graph on n nodes: Kruskal in
+    plain Python for the few pairs of a fragment join (scipy's call costs ~0.25 ms, a tenth of a small
+    join), scipy's ``minimum_spanning_tree`` for many. Ties go to the smaller pair."""
+    if lo.size > _PY_KRUSKAL_MAX_PAIRS:
+        tree = minimum_spanning_tree(_csr_from_edges(lo, hi, cost, n))
+        rows = np.repeat(np.arange(n), np.diff(tree.indptr))
+        return set(zip(rows.tolist(), tree.indices.tolist(), strict=True))
+    parent = list(range(n))
+
+    def root(x: int) -> int:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    chosen = set()
+    for k in np.lexsort((hi, lo, cost)).tolist():
+        a, b = root(int(lo[k])), root(int(hi[k]))
+        if a != b:
+            parent[a] = b
+            chosen.add((int(lo[k]), int(hi[k])))
+    return chosen
 
 
 def _csr_from_edges(rows: np.ndarray, cols: np.ndarray, weight: np.ndarray, n: int) -> csr_matrix:
@@ -573,9 +599,7 @@ def spanning_paths_labelled(
         return []
     lo, hi = np.minimum(grp_a, grp_b), np.maximum(grp_a, grp_b)
     first = _first_per_key(lo * n_g + hi, c_cost)
-    tree = minimum_spanning_tree(_csr_from_edges(lo[first], hi[first], c_cost[first], n_g))
-    tree_rows = np.repeat(np.arange(n_g), np.diff(tree.indptr))
-    chosen = set(zip(tree_rows.tolist(), tree.indices.tolist(), strict=True))
+    chosen = _tree_pairs(lo[first], hi[first], c_cost[first], n_g)
 
     def back(node: int) -> list[int]:
         """Passable nodes from ``node`` back to the group its search started from (the group excluded)."""
