@@ -22,6 +22,7 @@ from scipy.spatial import cKDTree
 from shapely.geometry import Polygon
 
 from companion.errors import InputError, MapFormatError, NoPathError
+from companion.maps.arrays import unique_sorted
 from companion.maps.grid import OccupancyGrid
 from companion.maps.gridpaths import nearest_path
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions
@@ -33,7 +34,6 @@ from companion.roadmap.polygons import obstacle_polygons
 
 if TYPE_CHECKING:
     import networkx as nx
-from companion.maps.arrays import unique_sorted
 from companion.roadmap.search import RoadmapSearch, astar_lists, reach_field_px, segment_in_free_discs
 
 __all__ = ["Roadmap", "RoadmapPath", "knn_edges", "check_query", "DEFAULT_K"]
