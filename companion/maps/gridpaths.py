@@ -215,8 +215,9 @@ def _tree_pairs(lo: np.ndarray, hi: np.ndarray, cost: np.ndarray, n: int) -> set
 
 
 def _csr_from_edges(rows: np.ndarray, cols: np.ndarray, weight: np.ndarray, n: int) -> csr_matrix:
-    """An (n, n) CSR matrix of distinct (row, col) entries, built by one stable sort of the rows (no
-    COO matrix: scipy's checks cost more than the sort on the small graphs of a fragment join)."""
+    """An (n, n) CSR matrix of the (row, col) entries, built by one stable sort of the rows (no COO
+    matrix: its checks cost more than the sort on the small graphs of a fragment join, and it would sum
+    repeated entries, which stay here as parallel edges)."""
     order = np.argsort(rows, kind="stable")
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
