@@ -42,11 +42,9 @@ def _box_counts(
     """Number of True cells of ``mask`` in every box [r0[i]:r1[i], c0[j]:c1[j]], shape (len(r0), len(c0))."""
     import cv2
 
-    if mask.size < 2**31:  # OpenCV's integral image (int32 sums): one compiled pass
-        s = cv2.integral(np.ascontiguousarray(mask, dtype=np.uint8))
-    else:
-        s = np.zeros((mask.shape[0] + 1, mask.shape[1] + 1), dtype=np.int64)
-        np.cumsum(np.cumsum(mask, axis=0, dtype=np.int64), axis=1, out=s[1:, 1:])
+    # OpenCV's integral image, one compiled pass: int32 sums while they cannot overflow (twice as fast).
+    depth = cv2.CV_32S if mask.size < 2**31 else cv2.CV_64F
+    s = cv2.integral(np.ascontiguousarray(mask, dtype=np.uint8), sdepth=depth)
     r0, r1 = r0[:, None], r1[:, None]
     c0, c1 = c0[None, :], c1[None, :]
     return np.asarray(s[r1, c1] - s[r0, c1] - s[r1, c0] + s[r0, c0])

@@ -87,8 +87,8 @@ def join_fragments(
     # (a fraction of the regions' cells), then also near the loose ends within reach of a minor piece (a
     # gap opens between two ends), then around the minor pieces, the radius doubled until the region is
     # joined: each pass only for the regions still in pieces.
-    likely = np.flatnonzero(prob.reshape(-1) >= likely_prob)
     prob_flat = prob.reshape(-1)
+    likely = np.flatnonzero(prob_flat >= likely_prob)
     free_flat = free.reshape(-1)
     s_lab_flat = s_lab.reshape(-1)
     s_lab_flat[cells[dropped]] = 0  # dropped specks are passable cells now
@@ -177,35 +177,22 @@ def _around_minor_pieces(
     h, w = shape
     if radius >= max(h, w):
         return np.ones((h, w), dtype=bool), True
-    is_active = np.zeros(len(comp_region), dtype=bool)
-    is_active[active] = True
-    piece = s_lab_flat[cells]
-    cells, piece = cells[is_active[piece]], piece[is_active[piece]]
-    mask = np.zeros((h, w), dtype=bool)
-    if cells.size == 0:
+    is_minor = np.zeros(len(comp_region), dtype=bool)
+    is_minor[_minor_labels(s_lab_flat, cells, comp_region, active)] = True
+    minor_cells = cells[is_minor[s_lab_flat[cells]]]
+    if radius <= _DILATE_MAX_PX:  # the cells within radius of the minor pieces themselves
+        return _near(minor_cells, shape, radius), False
+    mask = np.zeros(shape, dtype=bool)
+    if minor_cells.size == 0:
         return mask, False
+    piece = s_lab_flat[minor_cells]  # wider: their bounding boxes grown by radius
     order = np.argsort(piece, kind="stable")
-    cells, piece = cells[order], piece[order]
+    piece, rows, cols = piece[order], minor_cells[order] // w, minor_cells[order] % w
     starts = np.flatnonzero(np.r_[True, piece[1:] != piece[:-1]])
-    rows, cols = cells // w, cells % w
     r_lo, r_hi = np.minimum.reduceat(rows, starts), np.maximum.reduceat(rows, starts)
     c_lo, c_hi = np.minimum.reduceat(cols, starts), np.maximum.reduceat(cols, starts)
-    label = piece[starts]
-    size = np.diff(np.r_[starts, piece.size])
-    region = comp_region[label]
-    biggest = np.zeros(int(comp_region.max()) + 1, dtype=np.int64)
-    by_size = np.argsort(size, kind="stable")
-    biggest[region[by_size]] = label[by_size]  # the last write per region is its largest piece
-    minor = np.flatnonzero(biggest[region] != label)
-    if radius <= _DILATE_MAX_PX:  # the cells within radius of the minor pieces themselves
-        is_minor = np.zeros(int(piece.max()) + 1, dtype=bool)
-        is_minor[label[minor]] = True
-        return _near(cells[is_minor[piece]], (h, w), radius), False
-    for i in minor.tolist():  # wider: their bounding boxes grown by radius
-        mask[
-            max(int(r_lo[i]) - radius, 0) : int(r_hi[i]) + radius + 1,
-            max(int(c_lo[i]) - radius, 0) : int(c_hi[i]) + radius + 1,
-        ] = True
+    for r0, r1, c0, c1 in zip(r_lo.tolist(), r_hi.tolist(), c_lo.tolist(), c_hi.tolist(), strict=True):
+        mask[max(r0 - radius, 0) : r1 + radius + 1, max(c0 - radius, 0) : c1 + radius + 1] = True
     return mask, False
 
 
@@ -237,13 +224,13 @@ def _band(
     """Flat cells (sorted, unique) within ``reach`` (chessboard) of the loose ends where a gap may open
     towards a minor piece (a split region's pieces but its largest): the ends of the active pieces
     within 2 × reach + 1 of a minor piece, plus the ``likely`` cells."""
-    h, w = skel.shape
-    ends = _loose_ends(skel, cells, active, s_lab_flat)
-    minor = _minor_labels(s_lab_flat, cells, comp_region, active)
+    is_active = np.zeros(len(comp_region), dtype=bool)
+    is_active[active] = True
+    ends = _loose_ends(skel, cells[is_active[s_lab_flat[cells]]])
     is_minor = np.zeros(len(comp_region), dtype=bool)
-    is_minor[minor] = True
-    near_minor = _near(cells[is_minor[s_lab_flat[cells]]], (h, w), 2 * reach + 1)
-    band = _boxes_mask((h, w), ends[near_minor.reshape(-1)[ends]], reach)
+    is_minor[_minor_labels(s_lab_flat, cells, comp_region, active)] = True
+    near_minor = _near(cells[is_minor[s_lab_flat[cells]]], skel.shape, 2 * reach + 1)
+    band = _near(ends[near_minor.reshape(-1)[ends]], skel.shape, reach)
     band.reshape(-1)[likely] = True
     return np.flatnonzero(band)
 
@@ -261,25 +248,9 @@ def _minor_labels(
     return active[biggest[region] != active]
 
 
-def _boxes_mask(shape: tuple[int, int], cells: np.ndarray, reach: int) -> np.ndarray:
-    """Mask bool (H, W) of the cells within ``reach`` (chessboard) of the flat cells ``cells``."""
-    h, w = shape
-    mask = np.zeros(shape, dtype=bool)
-    for r, c in zip((cells // w).tolist(), (cells % w).tolist(), strict=True):
-        mask[max(r - reach, 0) : r + reach + 1, max(c - reach, 0) : c + reach + 1] = True
-    return mask
-
-
-def _loose_ends(
-    skel: np.ndarray, cells: np.ndarray, labels: np.ndarray, s_lab_flat: np.ndarray
-) -> np.ndarray:
-    """Flat indices of the cells of the pieces ``labels`` with at most one 8-neighbour in the skeleton
-    (``cells``: the skeleton's)."""
+def _loose_ends(skel: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """The flat ``cells`` (skeleton cells) with at most one 8-neighbour in the skeleton."""
     h, w = skel.shape
-    is_label = np.zeros(int(labels.max(initial=0)) + 1, dtype=bool)
-    is_label[labels] = True
-    lab = s_lab_flat[cells]
-    cells = cells[(lab < is_label.size) & is_label[np.minimum(lab, is_label.size - 1)]]
     rows, cols = cells // w, cells % w
     pad = np.zeros((h + 2, w + 2), dtype=np.uint8)
     pad[1:-1, 1:-1] = skel

@@ -168,6 +168,25 @@ def test_join_fragments_without_a_ridge(gap: str) -> None:
     assert out.sum() - skel.sum() <= 15  # a short link, not a flood
 
 
+def test_join_fragments_across_a_long_gap() -> None:
+    """Two pieces 200 cells apart along a corridor with no probability between them: the passes grow
+    past the dilation radius to boxes around the minor piece, and the link is the straight corridor."""
+    import cv2
+
+    from companion.skeleton.join import join_fragments
+
+    free = np.zeros((7, 240), dtype=bool)
+    free[1:6, 1:239] = True
+    prob = np.zeros(free.shape)
+    prob[3, 2:20] = 0.9
+    prob[3, 220:238] = 0.9
+    skel = prob >= 0.5
+    out = join_fragments(skel, prob, free)
+    assert (out & skel).sum() == skel.sum()
+    assert cv2.connectedComponents(out.view(np.uint8), connectivity=8)[0] - 1 == 1
+    assert out[3, 2:238].all() and out.sum() == 236  # the cheapest link: straight along row 3
+
+
 def test_regions_wider_than_the_training_maps_get_zhang_suen() -> None:
     """A hall wider than any training room is outside the network's range: that region gets Zhang-Suen,
     the other regions keep the network's skeleton."""
