@@ -9,12 +9,14 @@ maps' F1 at 0.5 is measured every ``eval_every_epochs`` and the best weights are
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import Any, ParamSpec
 
 import numpy as np
 import torch
@@ -125,6 +127,31 @@ def _make_optimizer(cfg: TrainConfig, params: Any) -> Any:
     return torch.optim.SGD(params, lr=cfg.lr, momentum=cfg.momentum)
 
 
+_P = ParamSpec("_P")
+
+
+def _subnormals_flushed(fn: Callable[_P, TrainResult]) -> Callable[_P, TrainResult]:
+    """Run ``fn`` with subnormal floats flushed to zero, and turn that off again afterwards.
+
+    Subnormal floats take a slow path on x86: a converged small net's gradients and Adam moments fall
+    into that range, and an epoch of skelunet-paper slowed from 12 to 30 s; flushed to zero, a step is
+    2.4x faster on such weights (a no-op for the GPU). The flag is the whole process's (it sets the
+    CPU's FTZ/DAZ modes), so it is turned off again afterwards: left on, scipy's cKDTree build recursed
+    without end on later planning in the same process (a segfault in the test suite).
+    """
+
+    @functools.wraps(fn)
+    def run(*args: _P.args, **kwargs: _P.kwargs) -> TrainResult:
+        torch.set_flush_denormal(True)
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            torch.set_flush_denormal(False)  # torch's default (it has no getter to restore a caller's)
+
+    return run
+
+
+@_subnormals_flushed
 def train(
     cfg: TrainConfig,
     data: Any,
@@ -137,29 +164,8 @@ def train(
 
     ``last.pt`` (everything needed to resume), ``best.pt`` (best validation F1 weights + arch + config),
     ``curve.csv``, ``curve.png``, ``run.json``. With ``resume`` and an existing ``last.pt`` of the same
-    architecture, training continues from its epoch.
+    architecture, training continues from its epoch. Runs with subnormal floats flushed.
     """
-    # Subnormal floats take a slow path on x86: a converged small net's gradients and Adam moments fall
-    # into that range, and an epoch of skelunet-paper slowed from 12 to 30 s; flushed to zero, a step is
-    # 2.4x faster on such weights (a no-op for the GPU). The flag is the whole process's (it sets the
-    # CPU's FTZ/DAZ modes), so it is turned off again afterwards: left on, scipy's cKDTree build recursed
-    # without end on later planning in the same process (a segfault in the test suite).
-    torch.set_flush_denormal(True)
-    try:
-        return _train(cfg, data, dataset_meta=dataset_meta, resume=resume, progress=progress)
-    finally:
-        torch.set_flush_denormal(False)  # torch's default (it has no getter to restore a caller's)
-
-
-def _train(
-    cfg: TrainConfig,
-    data: Any,
-    *,
-    dataset_meta: dict | None = None,
-    resume: bool = True,
-    progress: bool = True,
-) -> TrainResult:
-    """:func:`train`'s body, run with subnormal floats flushed."""
     torch.set_num_threads(cfg.threads)
     arch = get_arch(cfg.arch)
     out = Path(cfg.out_dir)
