@@ -252,3 +252,20 @@ def test_query_point_that_sees_no_vertex_walks_to_the_nearest_by_path() -> None:
     ref = dijkstra(brute_graph(free), indices=5 * 11 + 6)
     assert ref[3 * 11 + 3] < ref[7 * 11 + 6]
     assert path_cost(path) == pytest.approx(ref[3 * 11 + 3], abs=1e-9)
+
+
+def test_tree_pairs_python_and_scipy_agree(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The join's spanning tree: the plain-Python Kruskal (few pairs) and scipy's (many) pick the same
+    forest, on random pair graphs with distinct costs (some disconnected)."""
+    import companion.maps.gridpaths as gridpaths
+
+    rng = np.random.default_rng(12)
+    for n in (2, 5, 30, 120):
+        pairs = np.unique(np.sort(rng.integers(0, n, (3 * n, 2)), axis=1), axis=0)
+        pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+        cost = rng.permutation(pairs.shape[0]) + 1.0
+        monkeypatch.setattr(gridpaths, "_PY_KRUSKAL_MAX_PAIRS", 10**9)
+        python = gridpaths._tree_pairs(pairs[:, 0], pairs[:, 1], cost, n)
+        monkeypatch.setattr(gridpaths, "_PY_KRUSKAL_MAX_PAIRS", -1)
+        scipy_tree = gridpaths._tree_pairs(pairs[:, 0], pairs[:, 1], cost, n)
+        assert python == scipy_tree and len(python) <= n - 1
