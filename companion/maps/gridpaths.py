@@ -14,9 +14,9 @@ Functions:
 
 * :func:`spanning_paths` (a mask): many source groups at once. Each group's sources are contracted into one
   node, one multi-source pass gives every cell its nearest group, each pair of groups whose fronts touch
-  has a cheapest contact, and ``links`` picks among the contacts: their minimum spanning tree
-  (``scipy.sparse.csgraph.minimum_spanning_tree``, the default), each group's cheapest (a Borůvka
-  round) or the single cheapest; the picked links are traced back through the predecessors.
+  has a cheapest contact, and ``links`` picks among the contacts: their minimum spanning tree (the
+  default) or each group's cheapest (a Borůvka round, what repair uses); the picked links are traced
+  back through the predecessors.
 * :func:`nearest_path`: from one cell to the nearest of a set of targets, the search bounded by a radius
   that grows until a target is reached.
 * :func:`shortest_path`: start to goal, exact (the grid A* baseline): the graph holds only the cells of the
@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from scipy.sparse import coo_matrix, csr_matrix
+from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
 from companion.maps.arrays import unique_sorted
@@ -252,7 +252,7 @@ def spanning_paths(
     *,
     cell_cost: np.ndarray | None = None,
     corner_cutting: bool = False,
-    links: Literal["tree", "nearest", "cheapest"] = "tree",
+    links: Literal["tree", "nearest"] = "tree",
 ) -> list[np.ndarray]:
     """Cheapest paths that join the source groups into one tree (a minimum spanning tree of cheapest links).
 
@@ -266,6 +266,9 @@ def spanning_paths(
         Group id of each source; sources of one group count as already joined.
     cell_cost, corner_cutting
         As for :func:`grid_graph`.
+    links : "tree" or "nearest"
+        The minimum spanning tree of the contacts, or each group's cheapest contact (one Borůvka round:
+        a subset of that tree, which may leave groups apart for a next round).
 
     Returns
     -------
@@ -300,7 +303,7 @@ def _spanning(
     sources: np.ndarray,
     groups: np.ndarray,
     *,
-    links: Literal["tree", "nearest", "cheapest"] = "tree",
+    links: Literal["tree", "nearest"] = "tree",
 ) -> list[np.ndarray]:
     """The kernel: one multi-source Dijkstra, the cheapest contact per pair of groups, their MST, traced.
     Sources and returned paths are flat cell indices of ``g``'s grid.
@@ -355,9 +358,8 @@ def _spanning(
     hi = np.maximum(ou[k_all], ov[k_all]) - n_f
     # The cheapest contact of every pair of groups (first after sorting by pair, then cost).
     best = _first_per_key(lo * n_g + hi, cost)
-    if links != "tree":
-        # Borůvka's round: each group's cheapest contact (all of them belong to the MST), ties by pair;
-        # or only the cheapest contact of all.
+    if links == "nearest":
+        # Borůvka's round: each group's cheapest contact (all of them belong to the MST), ties by pair.
         by_cost = best[np.lexsort((hi[best], lo[best], cost[best]))]
         seen: set[int] = set()
         chosen = set()
@@ -366,12 +368,8 @@ def _spanning(
             if a_g not in seen or b_g not in seen:
                 chosen.add((a_g, b_g))
             seen.update((a_g, b_g))
-            if links == "cheapest":
-                break
     else:
-        pair_graph = coo_matrix((cost[best], (lo[best], hi[best])), shape=(n_g, n_g)).tocsr()
-        tree = minimum_spanning_tree(pair_graph).tocoo()
-        chosen = set(zip(tree.row.tolist(), tree.col.tolist(), strict=True))
+        chosen = _tree_pairs(lo[best], hi[best], cost[best], n_g)
 
     def side(end: int, end_orig: int) -> list[int]:
         """Original nodes from a contact's end back to the source its search started from."""

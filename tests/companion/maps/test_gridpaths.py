@@ -213,12 +213,10 @@ def test_spanning_paths_labelled_joins_label_groups_by_the_cheapest_tree() -> No
     assert spanning_paths_labelled((h, w), cells, labels, one, lambda f: cost[f]) == []
 
 
-def test_links_nearest_and_cheapest() -> None:
+def test_links_nearest_and_tree() -> None:
     free = np.ones((3, 30), dtype=bool)
     src = np.array([[1, 0], [1, 4], [1, 20], [1, 29]])
     groups = np.array([0, 1, 2, 3])
-    cheapest = spanning_paths(free, src, groups, links="cheapest")
-    assert len(cheapest) == 1 and path_cost(cheapest[0]) == pytest.approx(4.0)
     nearest = spanning_paths(free, src, groups, links="nearest")
     assert sorted(path_cost(p) for p in nearest) == pytest.approx([4.0, 9.0])  # 0-1 and 2-3, not 1-2
     assert sorted(path_cost(p) for p in spanning_paths(free, src, groups)) == pytest.approx([4.0, 9.0, 16.0])
