@@ -40,6 +40,11 @@ def _check(cls_name: str, name: str, value: float, *, lo: float, hi: float, lo_o
         raise ConfigError(f"{cls_name}.{name} must be in {bracket}{lo}, {hi}], got {value!r}")
 
 
+def _check_int(cls_name: str, name: str, value: int, *, lo: int, hi: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise ConfigError(f"{cls_name}.{name} must be an integer in [{lo}, {hi}], got {value!r}")
+
+
 @dataclass(frozen=True)
 class PhysicalParams:
     """Rigid body and motors (the paper's mass and inertias, FCND's motor model)."""
@@ -183,23 +188,9 @@ class AutopilotParams:
         _check(n, "gcs_timeout_s", self.gcs_timeout_s, lo=0.0, hi=3600.0)
         _check(n, "failsafe_hold_s", self.failsafe_hold_s, lo=0.0, hi=3600.0)
         _check(n, "disarm_delay_s", self.disarm_delay_s, lo=0.0, hi=3600.0)
-        if (
-            isinstance(self.mission_capacity, bool)
-            or not isinstance(self.mission_capacity, int)
-            or not (1 <= self.mission_capacity <= 65535)
-        ):
-            raise ConfigError(
-                f"{n}.mission_capacity must be an integer in [1, 65535], got {self.mission_capacity!r}"
-            )
+        _check_int(n, "mission_capacity", self.mission_capacity, lo=1, hi=65535)
         _check(n, "mission_timeout_s", self.mission_timeout_s, lo=0.0, hi=60.0, lo_open=True)
-        if (
-            isinstance(self.mission_max_retries, bool)
-            or not isinstance(self.mission_max_retries, int)
-            or not (0 <= self.mission_max_retries <= 100)
-        ):
-            raise ConfigError(
-                f"{n}.mission_max_retries must be an integer in [0, 100], got {self.mission_max_retries!r}"
-            )
+        _check_int(n, "mission_max_retries", self.mission_max_retries, lo=0, hi=100)
 
 
 @dataclass(frozen=True)
