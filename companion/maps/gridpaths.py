@@ -1,7 +1,7 @@
 """Cheapest 8-connected grid paths, one compiled kernel for the planner's grid searches.
 
-Repair's grid bridges, a query's grid lead-in to the roadmap, the grid A* baseline and the SkelUnet fragment
-join all ask the same question: the cheapest 8-connected path through passable cells from a set of sources
+Repair's grid bridges, a query's grid lead-in to the roadmap and the grid A* baseline all ask the same
+question: the cheapest 8-connected path through passable cells from a set of sources
 to a set of targets. Here it is answered by scipy's compiled Dijkstra (``scipy.sparse.csgraph.dijkstra``)
 on a graph of the passable cells of a bounding box, built with numpy in O(cells):
 
@@ -29,7 +29,6 @@ Cells are (row, col); lengths are in cells.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -44,7 +43,8 @@ __all__ = [
     "grid_graph",
     "cells_graph",
     "spanning_paths",
-    "spanning_paths_labelled",
+    "first_per_key",
+    "tree_pairs",
     "nearest_path",
     "shortest_path",
     "SQRT2",
@@ -189,7 +189,7 @@ def _csr(weight: np.ndarray, indices: np.ndarray, indptr: np.ndarray, n: int) ->
     )
 
 
-def _tree_pairs(lo: np.ndarray, hi: np.ndarray, cost: np.ndarray, n: int) -> set[tuple[int, int]]:
+def tree_pairs(lo: np.ndarray, hi: np.ndarray, cost: np.ndarray, n: int) -> set[tuple[int, int]]:
     """The (lo, hi) pairs of a minimum spanning forest of the distinct pairs' graph on n nodes: Kruskal in
     plain Python for the few pairs of a fragment join (scipy's call costs ~0.25 ms, a tenth of a small
     join), scipy's ``minimum_spanning_tree`` for many. Ties go to the smaller pair."""
@@ -339,7 +339,7 @@ def _spanning(
     # that touch a group can be parallel.
     key = u * (n_f + n_g) + v
     touch = np.flatnonzero(v >= n_f)
-    best_touch = touch[_first_per_key(key[touch], w[touch])]
+    best_touch = touch[first_per_key(key[touch], w[touch])]
     keep = np.concatenate([np.flatnonzero(v < n_f), best_touch])
     keep = keep[np.argsort(key[keep], kind="stable")]
     u, v, w, orig_u, orig_v, keys = u[keep], v[keep], w[keep], orig_u[keep], orig_v[keep], key[keep]
@@ -357,7 +357,7 @@ def _spanning(
     lo = np.minimum(ou[k_all], ov[k_all]) - n_f
     hi = np.maximum(ou[k_all], ov[k_all]) - n_f
     # The cheapest contact of every pair of groups (first after sorting by pair, then cost).
-    best = _first_per_key(lo * n_g + hi, cost)
+    best = first_per_key(lo * n_g + hi, cost)
     if links == "nearest":
         # Borůvka's round: each group's cheapest contact (all of them belong to the MST), ties by pair.
         by_cost = best[np.lexsort((hi[best], lo[best], cost[best]))]
@@ -369,7 +369,7 @@ def _spanning(
                 chosen.add((a_g, b_g))
             seen.update((a_g, b_g))
     else:
-        chosen = _tree_pairs(lo[best], hi[best], cost[best], n_g)
+        chosen = tree_pairs(lo[best], hi[best], cost[best], n_g)
 
     def side(end: int, end_orig: int) -> list[int]:
         """Original nodes from a contact's end back to the source its search started from."""
@@ -389,7 +389,7 @@ def _spanning(
     return paths
 
 
-def _first_per_key(key: np.ndarray, value: np.ndarray) -> np.ndarray:
+def first_per_key(key: np.ndarray, value: np.ndarray) -> np.ndarray:
     """Indices of the smallest ``value`` of each distinct ``key`` (the first among equals), by key."""
     if key.size == 0:
         return np.zeros(0, dtype=np.int64)
@@ -511,109 +511,3 @@ def shortest_path(
         if whole:
             return None
         bound *= _GROWTH  # no path within the bound: once the ellipse holds the whole grid, no limit
-
-
-# The whole 8-neighbourhood (row, col offsets): a cell's steps to the groups around it.
-_AROUND = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))
-
-
-def spanning_paths_labelled(
-    shape: tuple[int, int],
-    cells: np.ndarray,
-    labels_flat: np.ndarray,
-    group_of_label: np.ndarray,
-    cost_at: Callable[[np.ndarray], np.ndarray],
-) -> list[tuple[np.ndarray, int, int]]:
-    """Cheapest 8-connected paths (corner cutting allowed) that join labelled groups of cells into trees.
-
-    The groups are given as a label image, not as cell lists: ``labels_flat`` int (h·w,) labels every
-    cell of the grid, ``group_of_label`` int (L,) maps a label to its group (>= 0) or to -1 (not a group).
-    ``cells`` int (N,) sorted unique flat indices: the passable cells a path may run through (none of them in
-    a group). ``cost_at(flat)`` gives the positive cost of any cells, groups' and passable ones; a step
-    costs its length times the mean of its two cells' costs.
-
-    Each group is one node from the start, linked to every passable cell next to it by each of its cells'
-    steps to it (parallel edges: the search and the contacts take the cheapest): the graph is the passable
-    cells plus one node per group, built with a few gathers from ``labels_flat`` and a node index over
-    the rows the cells span, so a group of thousands of cells costs nothing.
-    One multi-source Dijkstra from all groups gives each cell its nearest group; each pair of groups whose
-    fronts meet has a cheapest contact; the contacts' minimum spanning tree is traced back through the
-    predecessors. Returns one (path, group a, group b) per tree edge: the path's passable cells, int64 flat,
-    from next to group a to next to group b. Groups that no path joins stay apart (a forest).
-    """
-    h, w = shape
-    cells = np.asarray(cells, dtype=np.int64)
-    n = cells.size
-    n_g = int(group_of_label.max(initial=-1)) + 1
-    if n_g < 2 or n == 0:
-        return []
-    rows, cols = cells // w, cells % w
-    cost = np.asarray(cost_at(cells), dtype=np.float64)
-    # Steps between passable cells (the forward half of each cell's neighbourhood), looked up in a node
-    # index over the rows the cells span (one row of margin below).
-    base = int(rows[0]) * w
-    node_of = np.full((int(rows[-1]) - int(rows[0]) + 2) * w, -1, dtype=np.int32)
-    node_of[cells - base] = np.arange(n)
-    ea, eb, ew = [], [], []
-    for dr, dc in _FORWARD:
-        inside = np.flatnonzero((cols + dc >= 0) & (cols + dc < w))
-        j = node_of[cells[inside] + (dr * w + dc - base)]
-        hit = j >= 0
-        a, b = inside[hit], j[hit]
-        ea.append(a)
-        eb.append(b)
-        ew.append((SQRT2 if dr and dc else 1.0) * 0.5 * (cost[a] + cost[b]))
-    # Steps from passable cells into groups (parallel ones kept: the search takes the cheapest, and so
-    # does the choice of contacts below).
-    ga, gg, gw = [], [], []
-    for dr, dc in _AROUND:
-        inside = np.flatnonzero((rows + dr >= 0) & (rows + dr < h) & (cols + dc >= 0) & (cols + dc < w))
-        nb = cells[inside] + (dr * w + dc)
-        grp = group_of_label[labels_flat[nb]]
-        found = grp >= 0
-        a, nb, grp = inside[found], nb[found], grp[found]
-        ga.append(a)
-        gg.append(grp)
-        gw.append((SQRT2 if dr and dc else 1.0) * 0.5 * (cost[a] + cost_at(nb)))
-    a_dd, b_dd, w_dd = np.concatenate(ea), np.concatenate(eb), np.concatenate(ew)
-    a_g, g_g, w_g = np.concatenate(ga), np.concatenate(gg).astype(np.int64), np.concatenate(gw)
-    graph = _csr_from_edges(
-        np.concatenate([a_dd, a_g]), np.concatenate([b_dd, n + g_g]), np.concatenate([w_dd, w_g]), n + n_g
-    )
-    dist, pred, origin = dijkstra(
-        graph, directed=False, indices=n + np.arange(n_g), min_only=True, return_predecessors=True
-    )
-    # Contacts: a step between two cells reached from different groups, or from a cell into a group
-    # other than its own.
-    o_a, o_b = origin[a_dd], origin[b_dd]
-    dd = np.flatnonzero((o_a >= 0) & (o_b >= 0) & (o_a != o_b))
-    o_g = origin[a_g]
-    dg = np.flatnonzero((o_g >= 0) & (o_g != n + g_g))
-    side_a = np.concatenate([a_dd[dd], a_g[dg]])
-    side_b = np.concatenate([b_dd[dd], np.full(dg.size, -1, dtype=np.int64)])
-    grp_a = np.concatenate([o_a[dd] - n, o_g[dg] - n])
-    grp_b = np.concatenate([o_b[dd] - n, g_g[dg]])
-    c_cost = np.concatenate([dist[a_dd[dd]] + dist[b_dd[dd]] + w_dd[dd], dist[a_g[dg]] + w_g[dg]])
-    if c_cost.size == 0:
-        return []
-    lo, hi = np.minimum(grp_a, grp_b), np.maximum(grp_a, grp_b)
-    first = _first_per_key(lo * n_g + hi, c_cost)
-    chosen = _tree_pairs(lo[first], hi[first], c_cost[first], n_g)
-
-    def back(node: int) -> list[int]:
-        """Passable nodes from ``node`` back to the group its search started from (the group excluded)."""
-        out = []
-        while 0 <= node < n:
-            out.append(node)
-            node = int(pred[node])
-        return out
-
-    links = []
-    for k in first.tolist():
-        pair = (int(lo[k]), int(hi[k]))
-        if pair not in chosen:
-            continue
-        chosen.discard(pair)
-        nodes = back(int(side_a[k]))[::-1] + (back(int(side_b[k])) if side_b[k] >= 0 else [])
-        links.append((cells[np.asarray(nodes, dtype=np.int64)], int(grp_a[k]), int(grp_b[k])))
-    return links

@@ -2,9 +2,9 @@
 
 :func:`join_fragments` drops speckle and links the remaining 8-connected pieces of each free region by a
 minimum spanning tree of cheapest paths through the model's probabilities
-(:func:`companion.maps.gridpaths.spanning_paths_labelled`: the pieces are nodes of the graph from the
-start, one multi-source Dijkstra over the candidate cells between them, the cheapest contact between
-every two pieces whose fronts meet, their minimum spanning tree). The candidate cells are few: first the
+(:func:`companion.skeleton.join_search.spanning_paths_labelled`, compiled by numba: one multi-source
+search from all pieces over the candidate cells between them, the cheapest contact between every two
+pieces whose fronts meet, their minimum spanning tree). The candidate cells are few: first the
 cells the model finds at all likely, then those near the loose ends where a gap opens towards a minor
 piece, then boxes around the minor pieces grown until their region is joined. Its work is proportional
 to the map only through a few labelling and threshold passes.
@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from companion.maps.gridpaths import spanning_paths_labelled
+from companion.skeleton.join_search import spanning_paths_labelled
 
 __all__ = ["join_fragments"]
 
 _END_REACH_PX = 8  # the band pass searches within this many cells (chessboard) of loose ends
 # The later passes search within this many cells of the pieces still apart (doubled until joined).
 _SEARCH_RADIUS_PX = 32
+_COST_FLOOR = 1e-3  # a cell costs 1 - prob + this (a sure cell still costs a little)
 _DILATE_MAX_PX = 64  # up to this radius the search area hugs the pieces (a dilation), beyond: their boxes
 
 
@@ -94,9 +95,6 @@ def join_fragments(
     s_lab_flat[cells[dropped]] = 0  # dropped specks are passable cells now
     cells = cells[~dropped]  # the skeleton's cells, kept up to date (no labelling pass after the first)
 
-    def cost_at(flat: np.ndarray) -> np.ndarray:
-        return 1.0 - np.clip(prob_flat[flat].astype(np.float64), 0.0, 1.0) + 1e-3
-
     # (stage, search radius): the likely cells, around loose ends, then around minor pieces
     passes = [("likely", 0), ("band", _END_REACH_PX)]
     passes += [("region", _SEARCH_RADIUS_PX << k) for k in range(max(h, w).bit_length() + 1)]
@@ -115,7 +113,7 @@ def join_fragments(
         domain = domain[split[r_flat[domain]]]
         group_of_label = np.full(len(comp_region), -1, dtype=np.int64)
         group_of_label[active] = np.arange(active.size)
-        links = spanning_paths_labelled((h, w), domain, s_lab_flat, group_of_label, cost_at)
+        links = spanning_paths_labelled((h, w), domain, s_lab_flat, group_of_label, prob_flat, _COST_FLOOR)
         if links:
             cells = _add_links(links, active, s_flat, s_lab_flat, cells, alive, (h, w))
             pieces = np.bincount(comp_region[alive], minlength=n_r)

@@ -16,7 +16,6 @@ from companion.maps.gridpaths import (
     nearest_path,
     shortest_path,
     spanning_paths,
-    spanning_paths_labelled,
 )
 
 SQRT2 = math.sqrt(2.0)
@@ -181,38 +180,6 @@ def test_spanning_paths_weigh_the_minimum_spanning_tree(weighted: bool) -> None:
             assert not inner & set(member)  # a link stops at the first source it meets
 
 
-def test_spanning_paths_labelled_joins_label_groups_by_the_cheapest_tree() -> None:
-    # Three groups (labels 1, 2, 3) in one corridor row; label 4 is not a group. Cells cost 1 except a
-    # cheap detour through row 0 between groups 1 and 2.
-    free = grid(
-        "..........",
-        "1..2...3.4",
-        "..........",
-    )
-    h, w = free.shape
-    text = ["..........", "1..2...3.4", ".........."]
-    labels = np.array([[int(ch) if ch.isdigit() else 0 for ch in row] for row in text]).reshape(-1)
-    group_of_label = np.array([-1, 0, 1, 2, -1])
-    cells = np.flatnonzero((labels == 0) | (labels == 4))
-    cost = np.ones(h * w)
-    cost[[1, 2]] = 0.01  # (0, 1), (0, 2): the cheap way from group 1 to group 2
-
-    links = spanning_paths_labelled((h, w), cells, labels, group_of_label, lambda flat: cost[flat])
-    assert len(links) == 2  # a tree over three groups
-    pairs = {tuple(sorted((a, b))) for _, a, b in links}
-    assert pairs == {(0, 1), (1, 2)}
-    for path, a, b in links:
-        rc = np.stack([path // w, path % w], axis=1)
-        assert set(labels[path].tolist()) <= {0, 4}  # paths run through passable cells only
-        assert_steps_valid(np.ones((h, w), dtype=bool), rc, corner_cutting=True)
-        if {a, b} == {0, 1}:
-            assert set(rc[:, 0].tolist()) == {0}  # the cheap row-0 detour, not the straight row 1
-    # No passable cell: nothing to join; fewer than two groups: nothing to join.
-    assert spanning_paths_labelled((h, w), cells[:0], labels, group_of_label, lambda f: cost[f]) == []
-    one = np.array([-1, 0, -1, -1, -1])
-    assert spanning_paths_labelled((h, w), cells, labels, one, lambda f: cost[f]) == []
-
-
 def test_links_nearest_and_tree() -> None:
     free = np.ones((3, 30), dtype=bool)
     src = np.array([[1, 0], [1, 4], [1, 20], [1, 29]])
@@ -263,7 +230,7 @@ def test_tree_pairs_python_and_scipy_agree(monkeypatch: pytest.MonkeyPatch) -> N
         pairs = pairs[pairs[:, 0] != pairs[:, 1]]
         cost = rng.permutation(pairs.shape[0]) + 1.0
         monkeypatch.setattr(gridpaths, "_PY_KRUSKAL_MAX_PAIRS", 10**9)
-        python = gridpaths._tree_pairs(pairs[:, 0], pairs[:, 1], cost, n)
+        python = gridpaths.tree_pairs(pairs[:, 0], pairs[:, 1], cost, n)
         monkeypatch.setattr(gridpaths, "_PY_KRUSKAL_MAX_PAIRS", -1)
-        scipy_tree = gridpaths._tree_pairs(pairs[:, 0], pairs[:, 1], cost, n)
+        scipy_tree = gridpaths.tree_pairs(pairs[:, 0], pairs[:, 1], cost, n)
         assert python == scipy_tree and len(python) <= n - 1
