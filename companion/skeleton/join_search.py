@@ -153,10 +153,14 @@ def _voronoi_contacts(h, w, cells, labels_flat, group_of_label, prob_flat, floor
     nxt = np.empty(cap, dtype=np.int64)
     node = np.empty(cap, dtype=np.int64)
     used = 0
-    # Sources: every passable cell next to a group, at the cost of its cheapest step out of one.
+    # Sources: every passable cell next to a group, at the cost of its cheapest step out of one (only
+    # the neighbours that are not passable cells can be a group's).
+    by_group = np.zeros(n, dtype=np.bool_)
     for i in range(n):
         r, c = cells[i] // w, cells[i] % w
         for k in range(8):
+            if nbr[i, k] >= 0:
+                continue
             rr, cc = r + _DR[k], c + _DC[k]
             if rr < 0 or rr >= h or cc < 0 or cc >= w:
                 continue
@@ -164,6 +168,7 @@ def _voronoi_contacts(h, w, cells, labels_flat, group_of_label, prob_flat, floor
             g = group_of_label[labels_flat[nb]]
             if g < 0:
                 continue
+            by_group[i] = True
             half = _HALF_CORNER if _DR[k] != 0 and _DC[k] != 0 else _HALF_EDGE
             d = half * (cost[i] + _cost(np.float64(prob_flat[nb]), floor))
             if d < dist[i]:
@@ -217,28 +222,31 @@ def _voronoi_contacts(h, w, cells, labels_flat, group_of_label, prob_flat, floor
         o = origin[i]
         if o < 0:
             continue
-        r, c = cells[i] // w, cells[i] % w
-        for k in range(8):
-            rr, cc = r + _DR[k], c + _DC[k]
-            if rr < 0 or rr >= h or cc < 0 or cc >= w:
+        for k in range(4):
+            j = nbr[i, k]
+            if j < 0 or origin[j] < 0 or origin[j] == o:
                 continue
             half = _HALF_CORNER if _DR[k] != 0 and _DC[k] != 0 else _HALF_EDGE
-            nb = rr * w + cc
-            g = group_of_label[labels_flat[nb]]
-            if g >= 0:
-                if g != o:
-                    out_a[m], out_b[m] = i, -1
-                    out_lo[m], out_hi[m] = min(o, g), max(o, g)
-                    out_cost[m] = dist[i] + half * (cost[i] + _cost(np.float64(prob_flat[nb]), floor))
-                    out_ga[m] = o
-                    m += 1
-                continue
-            j = nbr[i, k]
-            if k >= 4 or j < 0 or origin[j] < 0 or origin[j] == o:
-                continue
             out_a[m], out_b[m] = i, j
             out_lo[m], out_hi[m] = min(o, origin[j]), max(o, origin[j])
             out_cost[m] = dist[i] + dist[j] + half * (cost[i] + cost[j])
+            out_ga[m] = o
+            m += 1
+        if not by_group[i]:
+            continue
+        r, c = cells[i] // w, cells[i] % w
+        for k in range(8):
+            rr, cc = r + _DR[k], c + _DC[k]
+            if nbr[i, k] >= 0 or rr < 0 or rr >= h or cc < 0 or cc >= w:
+                continue
+            nb = rr * w + cc
+            g = group_of_label[labels_flat[nb]]
+            if g < 0 or g == o:
+                continue
+            half = _HALF_CORNER if _DR[k] != 0 and _DC[k] != 0 else _HALF_EDGE
+            out_a[m], out_b[m] = i, -1
+            out_lo[m], out_hi[m] = min(o, g), max(o, g)
+            out_cost[m] = dist[i] + half * (cost[i] + _cost(np.float64(prob_flat[nb]), floor))
             out_ga[m] = o
             m += 1
     return pred, out_a[:m], out_b[:m], out_lo[:m], out_hi[:m], out_cost[:m], out_ga[:m]
