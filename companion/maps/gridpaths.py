@@ -1,9 +1,7 @@
-"""Cheapest 8-connected grid paths, one compiled kernel for the planner's grid searches.
+"""Cheapest 8-connected grid paths: the planner's grid searches.
 
 Repair's grid bridges, a query's grid lead-in to the roadmap and the grid A* baseline all ask the same
-question: the cheapest 8-connected path through passable cells from a set of sources
-to a set of targets. Here it is answered by scipy's compiled Dijkstra (``scipy.sparse.csgraph.dijkstra``)
-on a graph of the passable cells of a bounding box, built with numpy in O(cells):
+question: the cheapest 8-connected path through passable cells from a set of sources to a set of targets.
 
 * a step to an edge neighbour costs 1, to a corner neighbour sqrt(2) (times the mean of the two cells'
   costs when cell costs are given);
@@ -12,16 +10,18 @@ on a graph of the passable cells of a bounding box, built with numpy in O(cells)
 
 Functions:
 
-* :func:`spanning_paths` (a mask): many source groups at once. Each group's sources are contracted into one
-  node, one multi-source pass gives every cell its nearest group, each pair of groups whose fronts touch
-  has a cheapest contact, and ``links`` picks among the contacts: their minimum spanning tree (the
-  default) or each group's cheapest (a Borůvka round, what repair uses); the picked links are traced
-  back through the predecessors.
+* :func:`spanning_paths` (a mask): many source groups at once, compiled (numba,
+  :mod:`companion.maps.cell_search`: Dial's bucket queue over the list of passable cells). One
+  multi-source pass from all sources gives every cell its nearest group, each pair of groups whose
+  fronts touch has a cheapest contact, and ``links`` picks among the contacts: their minimum spanning
+  tree (the default) or each group's cheapest (a Borůvka round, what repair uses); the picked links are
+  traced back through the predecessors.
 * :func:`nearest_path`: from one cell to the nearest of a set of targets, the search bounded by a radius
-  that grows until a target is reached.
-* :func:`shortest_path`: start to goal, exact (the grid A* baseline): the graph holds only the cells of the
-  octile ellipse ``octile(s, x) + octile(x, t) <= L``, which contains every path of length <= L, and L
-  grows until the goal is reached within it.
+  that grows until a target is reached (scipy's compiled Dijkstra, ``scipy.sparse.csgraph.dijkstra``,
+  on :func:`grid_graph`, a graph of the passable cells of a bounding box built with numpy).
+* :func:`shortest_path`: start to goal, exact (the grid A* baseline), also scipy's Dijkstra: the graph
+  holds only the cells of the octile ellipse ``octile(s, x) + octile(x, t) <= L``, which contains every
+  path of length <= L, and L grows until the goal is reached within it.
 
 Cells are (row, col); lengths are in cells.
 """
@@ -36,12 +36,11 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
-from companion.maps.arrays import unique_sorted
+from companion.maps.cell_search import contacts, dial, neighbours
 
 __all__ = [
     "GridGraph",
     "grid_graph",
-    "cells_graph",
     "spanning_paths",
     "first_per_key",
     "tree_pairs",
@@ -53,7 +52,6 @@ __all__ = [
 SQRT2 = math.sqrt(2.0)
 # Forward half of the 8-neighbourhood in raster order (the graph is undirected): E, SW, S, SE.
 _FORWARD = ((0, 1), (1, -1), (1, 0), (1, 1))
-_SPARSE_SHARE = 8  # a graph from the cell list when the cells fill less than 1/8 of their box
 _GROWTH = 2.0  # bound growth per retry of nearest_path / shortest_path
 _PY_KRUSKAL_MAX_PAIRS = 256  # up to this many candidate links, the spanning tree in plain Python
 
@@ -116,46 +114,6 @@ def grid_graph(
     step = np.array([dr * w + dc for dr, dc in _FORWARD], dtype=np.int64)
     dst = np.where(v, node_of[np.minimum(cells[:, None] + step[None, :], h * w - 1)], -1)
     cost = None if cell_cost is None else np.asarray(cell_cost, dtype=np.float64).reshape(-1)[cells]
-    return _assemble(cells, (h, w), dst, cost)
-
-
-def cells_graph(
-    shape: tuple[int, int],
-    cells: np.ndarray,
-    *,
-    cell_cost: np.ndarray | None = None,
-    corner_cutting: bool = False,
-) -> GridGraph:
-    """:func:`grid_graph` of a sparse set of passable cells (no array of the grid's size).
-
-    ``cells`` int (N,) sorted unique flat indices into an (h, w) grid; ``cell_cost`` float (N,) per cell.
-    Neighbours are looked up in a node index over the rows the cells span (plus a padding row above and
-    two below, so every neighbour offset stays inside it).
-    """
-    h, w = shape
-    cells = np.asarray(cells, dtype=np.int64)
-    n = cells.size
-    col = cells % w
-    base = (int(cells[0]) // w - 1) * w if n else 0
-    span = (int(cells[-1]) // w + 3) * w - base if n else 0
-    node_of = np.full(span, -1, dtype=np.int64)
-    node_of[cells - base] = np.arange(n)
-    at = cells - base
-
-    def lookup(dr: int, dc: int) -> np.ndarray:
-        found = node_of[at + (dr * w + dc)]
-        if dc > 0:
-            found[col == w - 1] = -1
-        elif dc < 0:
-            found[col == 0] = -1
-        return found
-
-    dst = np.stack([lookup(dr, dc) for dr, dc in _FORWARD], axis=1)
-    if not corner_cutting:
-        for k, (dr, dc) in enumerate(_FORWARD):
-            if dr and dc:
-                dst[:, k] = np.where((lookup(dr, 0) >= 0) & (lookup(0, dc) >= 0), dst[:, k], -1)
-    cost = None if cell_cost is None else np.asarray(cell_cost, dtype=np.float64).reshape(-1)
     return _assemble(cells, (h, w), dst, cost)
 
 
@@ -224,17 +182,6 @@ def _csr_from_edges(rows: np.ndarray, cols: np.ndarray, weight: np.ndarray, n: i
     return _csr(weight[order], cols[order], indptr, n)
 
 
-def _box(mask: np.ndarray, margin: int = 1) -> tuple[slice, slice]:
-    """Bounding box of the True cells of ``mask``, grown by ``margin`` and clipped to it."""
-    rows = np.flatnonzero(mask.any(axis=1))
-    cols = np.flatnonzero(mask.any(axis=0))
-    h, w = mask.shape
-    return (
-        slice(max(int(rows[0]) - margin, 0), min(int(rows[-1]) + margin + 1, h)),
-        slice(max(int(cols[0]) - margin, 0), min(int(cols[-1]) + margin + 1, w)),
-    )
-
-
 def _trace(pred: np.ndarray, node: int) -> list[int]:
     """Nodes from ``node`` back to its search's source (inclusive), following the predecessors."""
     out = [node]
@@ -250,7 +197,6 @@ def spanning_paths(
     sources_rc: np.ndarray,
     groups: np.ndarray,
     *,
-    cell_cost: np.ndarray | None = None,
     corner_cutting: bool = False,
     links: Literal["tree", "nearest"] = "tree",
 ) -> list[np.ndarray]:
@@ -264,7 +210,7 @@ def spanning_paths(
         Source cells (row, col), distinct.
     groups : ndarray of int, shape (K,)
         Group id of each source; sources of one group count as already joined.
-    cell_cost, corner_cutting
+    corner_cutting
         As for :func:`grid_graph`.
     links : "tree" or "nearest"
         The minimum spanning tree of the contacts, or each group's cheapest contact (one Borůvka round:
@@ -276,91 +222,43 @@ def spanning_paths(
         One path per link, (row, col) from a source of one group to a source of another, both inclusive,
         consecutive cells 8-neighbours (without corner cutting unless allowed). Groups that no path can
         join stay apart (a forest).
+
+    The search is compiled (:mod:`companion.maps.cell_search`): one multi-source pass over the passable
+    cells from all sources at once (a step costs its length) gives every cell its nearest group, and each
+    pair of groups whose fronts touch has a cheapest contact, which ``links`` picks among.
     """
     src_rc = np.asarray(sources_rc, dtype=np.int64).reshape(-1, 2)
-    if unique_sorted(np.asarray(groups)).size < 2:
+    gid, grp = np.unique(np.asarray(groups).reshape(-1), return_inverse=True)
+    if len(grp) != len(src_rc):
+        raise ValueError(f"sources ({len(src_rc)}) and groups ({len(grp)}) differ in length")
+    n_g = gid.size
+    if n_g < 2:
         return []
     ok = np.asarray(passable, dtype=bool)
     h, w = ok.shape
     cells = np.flatnonzero(ok)
-    box = _box(ok)
-    r0, c0 = box[0].start, box[1].start
-    bh, bw = box[0].stop - r0, box[1].stop - c0
-    if cells.size * _SPARSE_SHARE < bh * bw:  # a sparse domain: no array of the box's size
-        cost = None if cell_cost is None else np.asarray(cell_cost).reshape(-1)[cells]
-        g = cells_graph((h, w), cells, cell_cost=cost, corner_cutting=corner_cutting)
-        r0 = c0 = 0
-        bw = w
-    else:
-        cost = None if cell_cost is None else cell_cost[box]
-        g = grid_graph(ok[box], cell_cost=cost, corner_cutting=corner_cutting)
-    paths = _spanning(g, (src_rc[:, 0] - r0) * bw + (src_rc[:, 1] - c0), groups, links=links)
-    return [np.stack([f // bw + r0, f % bw + c0], axis=1) for f in paths]
-
-
-def _spanning(
-    g: GridGraph,
-    sources: np.ndarray,
-    groups: np.ndarray,
-    *,
-    links: Literal["tree", "nearest"] = "tree",
-) -> list[np.ndarray]:
-    """The kernel: one multi-source Dijkstra, the cheapest contact per pair of groups, their MST, traced.
-    Sources and returned paths are flat cell indices of ``g``'s grid.
-
-    Each group's sources are contracted into one node first (an edge from a group to a cell keeps the
-    cheapest of its parallel steps), so the search's size is the number of non-source cells: a skeleton
-    piece of thousands of cells costs one node.
-    """
-    gid, grp = np.unique(np.asarray(groups).reshape(-1), return_inverse=True)
-    if len(grp) != len(sources):
-        raise ValueError(f"sources ({len(sources)}) and groups ({len(grp)}) differ in length")
-    n_g = gid.size
-    if n_g < 2:
-        return []
-    nodes = g.nodes_of(sources)
-    if (nodes < 0).any():
+    flat = src_rc[:, 0] * w + src_rc[:, 1]
+    nodes = np.minimum(np.searchsorted(cells, flat), max(cells.size - 1, 0))
+    if cells.size == 0 or (cells[nodes] != flat).any():
         raise ValueError("every source must be a passable cell")
-    n = len(g.cells)
-    is_source = np.zeros(n, dtype=bool)
-    is_source[nodes] = True
-    others = np.flatnonzero(~is_source)
-    n_f = others.size
-    new_id = np.empty(n, dtype=np.int64)
-    new_id[others] = np.arange(n_f)
-    new_id[nodes] = n_f + grp
-    ua, ub = new_id[g.src], new_id[g.dst]
-    inner = ua != ub
-    ua, ub, a, b, w = ua[inner], ub[inner], g.src[inner], g.dst[inner], g.weight[inner]
-    flip = ua > ub
-    u, v = np.where(flip, ub, ua), np.where(flip, ua, ub)
-    orig_u, orig_v = np.where(flip, b, a), np.where(flip, a, b)
-    # Parallel edges (a group to one cell through several of its sources): keep the cheapest. Only edges
-    # that touch a group can be parallel.
-    key = u * (n_f + n_g) + v
-    touch = np.flatnonzero(v >= n_f)
-    best_touch = touch[first_per_key(key[touch], w[touch])]
-    keep = np.concatenate([np.flatnonzero(v < n_f), best_touch])
-    keep = keep[np.argsort(key[keep], kind="stable")]
-    u, v, w, orig_u, orig_v, keys = u[keep], v[keep], w[keep], orig_u[keep], orig_v[keep], key[keep]
-    indptr = np.searchsorted(u, np.arange(n_f + n_g + 1))  # edges are sorted by (u, v)
-    csr = _csr(w, v, indptr, n_f + n_g)
-    dist, pred, origin = dijkstra(
-        csr, directed=False, indices=n_f + np.arange(n_g), min_only=True, return_predecessors=True
-    )
-    ou, ov = origin[u], origin[v]
-    cand = (ou >= 0) & (ov >= 0) & (ou != ov)
-    if not cand.any():
+    n = cells.size
+    nbr = neighbours(w, cells, corner_cutting)
+    cost = np.ones(n)
+    dist = np.full(n, np.inf)
+    dist[nodes] = 0.0
+    pred = np.full(n, -1, dtype=np.int64)
+    origin = np.full(n, -1, dtype=np.int64)
+    origin[nodes] = grp
+    dial(nbr, cost, dist, pred, origin, nodes)
+    a, b, c_cost = contacts(nbr, cost, dist, origin)
+    if a.size == 0:
         return []
-    k_all = np.flatnonzero(cand)
-    cost = dist[u[k_all]] + dist[v[k_all]] + w[k_all]
-    lo = np.minimum(ou[k_all], ov[k_all]) - n_f
-    hi = np.maximum(ou[k_all], ov[k_all]) - n_f
+    lo, hi = np.minimum(origin[a], origin[b]), np.maximum(origin[a], origin[b])
     # The cheapest contact of every pair of groups (first after sorting by pair, then cost).
-    best = first_per_key(lo * n_g + hi, cost)
+    best = first_per_key(lo * n_g + hi, c_cost)
     if links == "nearest":
         # Borůvka's round: each group's cheapest contact (all of them belong to the MST), ties by pair.
-        by_cost = best[np.lexsort((hi[best], lo[best], cost[best]))]
+        by_cost = best[np.lexsort((hi[best], lo[best], c_cost[best]))]
         seen: set[int] = set()
         chosen = set()
         for k in by_cost.tolist():
@@ -369,23 +267,13 @@ def _spanning(
                 chosen.add((a_g, b_g))
             seen.update((a_g, b_g))
     else:
-        chosen = tree_pairs(lo[best], hi[best], cost[best], n_g)
-
-    def side(end: int, end_orig: int) -> list[int]:
-        """Original nodes from a contact's end back to the source its search started from."""
-        if end >= n_f:  # the end is a group: the edge's own source cell
-            return [end_orig]
-        chain = _trace(pred, end)  # free nodes ..., then the group's node
-        last, group_node = chain[-2], chain[-1]
-        at = int(np.searchsorted(keys, last * (n_f + n_g) + group_node))
-        return [int(others[x]) for x in chain[:-1]] + [int(orig_v[at])]
-
+        chosen = tree_pairs(lo[best], hi[best], c_cost[best], n_g)
     paths = []
     for k in best.tolist():
         if (int(lo[k]), int(hi[k])) in chosen:
-            e = int(k_all[k])
-            node_path = side(int(u[e]), int(orig_u[e]))[::-1] + side(int(v[e]), int(orig_v[e]))
-            paths.append(g.cells[np.asarray(node_path, dtype=np.int64)])
+            node_path = _trace(pred, int(a[k]))[::-1] + _trace(pred, int(b[k]))
+            f = cells[np.asarray(node_path, dtype=np.int64)]
+            paths.append(np.stack([f // w, f % w], axis=1))
     return paths
 
 

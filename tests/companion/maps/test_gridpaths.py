@@ -10,8 +10,8 @@ from scipy.cluster.hierarchy import DisjointSet
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
+from companion.maps.cell_search import neighbours
 from companion.maps.gridpaths import (
-    cells_graph,
     grid_graph,
     nearest_path,
     shortest_path,
@@ -80,19 +80,21 @@ def test_no_corner_cutting_edge_in_the_graph() -> None:
 
 
 @pytest.mark.parametrize("corner_cutting", [False, True])
-def test_dense_and_sparse_graphs_agree(corner_cutting: bool) -> None:
+def test_graphs_are_the_brute_force_graph(corner_cutting: bool) -> None:
+    """grid_graph (scipy's searches) and cell_search.neighbours (the compiled ones) hold the same steps as
+    the brute-force graph."""
     rng = np.random.default_rng(3)
     for _ in range(20):
         free = random_grid(rng, 13, 17, 0.7)
         cost = rng.random(free.shape) + 0.1
         dense = grid_graph(free, cell_cost=cost, corner_cutting=corner_cutting)
         cells = np.flatnonzero(free)
-        sparse = cells_graph(free.shape, cells, cell_cost=cost.ravel()[cells], corner_cutting=corner_cutting)
-        assert (dense.csr != sparse.csr).nnz == 0
-        # and both are the brute-force graph (made symmetric, indexed by cell)
         ref = brute_graph(free, corner_cutting=corner_cutting, cost=cost)[cells][:, cells]
         sym = dense.csr + dense.csr.T
         assert abs(sym - ref).max() < 1e-12
+        nbr = neighbours(free.shape[1], cells, corner_cutting)
+        steps = {(i, int(j)) for i in range(cells.size) for j in nbr[i] if j >= 0}
+        assert steps == set(zip(*(x.tolist() for x in ref.nonzero()), strict=True))
 
 
 def test_shortest_path_hand_computed() -> None:
@@ -157,23 +159,23 @@ def _mst_of_group_distances(free: np.ndarray, sources: np.ndarray, groups: np.nd
     return float(minimum_spanning_tree(np.triu(d, 1)).sum())
 
 
-@pytest.mark.parametrize("weighted", [False, True])
-def test_spanning_paths_weigh_the_minimum_spanning_tree(weighted: bool) -> None:
+@pytest.mark.parametrize("corner_cutting", [False, True])
+def test_spanning_paths_weigh_the_minimum_spanning_tree(corner_cutting: bool) -> None:
     """The links are the MST of the groups' exact distances (Mehlhorn: it runs along Voronoi contacts)."""
-    rng = np.random.default_rng(13 + weighted)
+    rng = np.random.default_rng(13 + corner_cutting)
     for _ in range(30):
         free = random_grid(rng, 24, 28, 0.8)
         cells = np.argwhere(free)
         pick = cells[rng.choice(len(cells), size=12, replace=False)]
         groups = rng.integers(0, 5, size=12)
-        cost = rng.random(free.shape) + 0.05 if weighted else None
-        paths = spanning_paths(free, pick, groups, cell_cost=cost)
-        total = sum(path_cost(p, cost) for p in paths)
-        assert total == pytest.approx(_mst_of_group_distances(free, pick, groups, cost=cost), abs=1e-9)
+        paths = spanning_paths(free, pick, groups, corner_cutting=corner_cutting)
+        total = sum(path_cost(p) for p in paths)
+        want = _mst_of_group_distances(free, pick, groups, corner_cutting=corner_cutting)
+        assert total == pytest.approx(want, abs=1e-9)
         member = {tuple(c): g for c, g in zip(pick.tolist(), groups.tolist(), strict=True)}
         joined = DisjointSet(set(groups.tolist()))
         for p in paths:
-            assert_steps_valid(free, p)
+            assert_steps_valid(free, p, corner_cutting=corner_cutting)
             a, b = member[tuple(p[0])], member[tuple(p[-1])]  # each link runs from one group to another
             assert joined.merge(a, b)  # never a link inside one already joined set
             inner = {tuple(c) for c in p[1:-1].tolist()}

@@ -1,0 +1,162 @@
+"""Compiled shortest-path searches over a list of grid cells (numba): the kernels of the grid bridges of
+repair (:func:`companion.maps.gridpaths.spanning_paths`) and of the SkelUnet fragment join
+(:mod:`companion.skeleton.join_search`).
+
+* :func:`neighbours`: each cell's 8 neighbours among the cells, found in one raster-order sweep (no array
+  of the grid's size, so a search touches only arrays the size of the cell list);
+* :func:`dial`: a multi-source search from seeded cells. A step between 8-neighbours costs its length
+  (1 or sqrt 2) times the mean of its two cells' costs. No step costs less than the cheapest cell, so the
+  queue is Dial's: buckets that wide, emptied in any order, never a cell lowering another of its own
+  bucket, so the distances are exact at O(1) per step, without a heap;
+* :func:`contacts`: the forward steps between cells reached from different seeds' groups.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+__all__ = ["DR", "DC", "neighbours", "dial", "contacts", "step_half"]
+
+# The 8-neighbourhood (row, col offsets): E, SW, S, SE (the forward half in raster order), then their
+# opposites NE, N, NW, W in reverse, so direction k's opposite is 7 - k.
+DR = np.array([0, 1, 1, 1, -1, -1, -1, 0], dtype=np.int64)
+DC = np.array([1, -1, 0, 1, -1, 0, 1, -1], dtype=np.int64)
+_HALF_EDGE = 0.5
+_HALF_CORNER = math.sqrt(2.0) * 0.5
+_MAX_BUCKETS = 1 << 22  # the ring of buckets spans the costliest step: cell costs at most ~3 million apart
+
+
+@numba.njit(cache=True, nogil=True)
+def step_half(k: int) -> float:
+    """Half the length of a step in direction ``k`` (a step costs this times the sum of its cells' costs)."""
+    return _HALF_CORNER if DR[k] != 0 and DC[k] != 0 else _HALF_EDGE
+
+
+@numba.njit(cache=True, nogil=True)
+def neighbours(w, cells, corner_cutting):  # type: ignore[no-untyped-def]
+    """Node index int32 (N, 8) of each cell's neighbours among ``cells`` (int64 (N,), sorted unique flat
+    indices of a grid ``w`` wide), -1 where there is none, in the order of ``DR``/``DC``. Without
+    ``corner_cutting`` a diagonal neighbour counts only where both orthogonal cells between are cells."""
+    n = cells.size
+    nbr = np.full((n, 8), -1, dtype=np.int32)
+    p = 0  # first cell at or after the current cell's south-west neighbour
+    for i in range(n):
+        f = cells[i]
+        c = f % w
+        if i + 1 < n and cells[i + 1] == f + 1 and c + 1 < w:  # east (0) and, seen from there, west (7)
+            nbr[i, 0] = i + 1
+            nbr[i + 1, 7] = i
+        while p < n and cells[p] < f + w - 1:
+            p += 1
+        for k in range(1, 4):  # SW, S, SE, and seen from there NE, N, NW
+            dc = DC[k]
+            if c + dc < 0 or c + dc >= w:
+                continue
+            q = p + dc + 1
+            while q > p and (q >= n or cells[q] > f + w + dc):
+                q -= 1
+            if q < n and cells[q] == f + w + dc:
+                nbr[i, k] = q
+                nbr[q, 7 - k] = i
+    if not corner_cutting:
+        for i in range(n):  # a diagonal needs both orthogonal cells it passes between
+            east, west, south, north = nbr[i, 0], nbr[i, 7], nbr[i, 2], nbr[i, 5]
+            if west < 0 or south < 0:
+                nbr[i, 1] = -1
+            if east < 0 or south < 0:
+                nbr[i, 3] = -1
+            if west < 0 or north < 0:
+                nbr[i, 4] = -1
+            if east < 0 or north < 0:
+                nbr[i, 6] = -1
+    return nbr
+
+
+@numba.njit(cache=True, nogil=True)
+def dial(nbr, cost, dist, pred, origin, seeds):  # type: ignore[no-untyped-def]
+    """Grow the search from the ``seeds`` (nodes whose ``dist``, ``origin`` are set; ``pred`` -1) in place:
+    every node reached gets its distance, its predecessor on a cheapest path and the origin of its seed.
+    ``cost`` float64 (N,) > 0 per node. Returns False (and searches nothing) when the costs span too wide a
+    range for the ring of buckets."""
+    n = nbr.shape[0]
+    if n == 0:
+        return True
+    if seeds.size == 0:
+        return True
+    width = cost.min()
+    lowest, highest = np.inf, -np.inf
+    for s in seeds:
+        lowest, highest = min(lowest, dist[s]), max(highest, dist[s])
+    # The live entries lie within the costliest step of the bucket being emptied, or within the seeds'
+    # spread at the start.
+    spread = max(2.0 * _HALF_CORNER * cost.max(), highest - lowest)
+    if not width > 0.0 or spread / width > _MAX_BUCKETS:
+        return False
+    n_buckets = int(spread / width) + 2
+    head = np.full(n_buckets, -1, dtype=np.int64)
+    cap = 9 * n + seeds.size + 16  # a node enters once as a seed and once per neighbour that lowers it
+    nxt = np.empty(cap, dtype=np.int64)
+    node = np.empty(cap, dtype=np.int64)
+    used = 0
+    base = int(lowest / width)
+    for s in seeds:
+        b = (int(dist[s] / width) - base) % n_buckets
+        node[used], nxt[used] = s, head[b]
+        head[b] = used
+        used += 1
+    done = np.zeros(n, dtype=np.bool_)
+    live = used
+    current = 0
+    while live > 0:
+        b = current % n_buckets
+        while head[b] >= 0:
+            e = head[b]
+            head[b] = nxt[e]
+            live -= 1
+            i = node[e]
+            if done[i]:
+                continue
+            done[i] = True
+            d = dist[i]
+            for k in range(8):
+                j = nbr[i, k]
+                if j < 0 or done[j]:
+                    continue
+                nd = d + step_half(k) * (cost[i] + cost[j])
+                if nd < dist[j]:
+                    dist[j] = nd
+                    pred[j] = i
+                    origin[j] = origin[i]
+                    bj = (int(nd / width) - base) % n_buckets
+                    node[used], nxt[used] = j, head[bj]
+                    head[bj] = used
+                    used += 1
+                    live += 1
+        current += 1
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def contacts(nbr, cost, dist, origin):  # type: ignore[no-untyped-def]
+    """The forward steps (a, b) between nodes reached from different origins, with the cost of the path
+    through them: (a, b, cost) int64, int64, float64 (M,)."""
+    n = nbr.shape[0]
+    out_a = np.empty(4 * n, dtype=np.int64)
+    out_b = np.empty(4 * n, dtype=np.int64)
+    out_cost = np.empty(4 * n, dtype=np.float64)
+    m = 0
+    for i in range(n):
+        o = origin[i]
+        if o < 0:
+            continue
+        for k in range(4):
+            j = nbr[i, k]
+            if j < 0 or origin[j] < 0 or origin[j] == o:
+                continue
+            out_a[m], out_b[m] = i, j
+            out_cost[m] = dist[i] + dist[j] + step_half(k) * (cost[i] + cost[j])
+            m += 1
+    return out_a[:m], out_b[:m], out_cost[:m]
