@@ -1,4 +1,4 @@
-"""Exact, vectorized segment-versus-grid collision checks.
+"""Exact segment-versus-grid collision checks, compiled (numba).
 
 A cell (row r, col c) is the closed square [c − ½, c + ½] × [r − ½, r + ½] in image coordinates
 (x = column, y = row). A segment collides when it touches any blocked cell's closed square: passing
@@ -8,12 +8,14 @@ integer arithmetic: no epsilon, no sampling.
 
 Method: for each segment, sweep the columns (or rows, for steep segments) its x-range touches; over one
 column the segment's y-range spans at most one cell height, so at most three rows can be touched, and
-their indices come from exact floor/ceil divisions. Work is proportional to the segment's length, and
-all segments of a batch are handled in one set of array operations.
+their indices come from exact floor/ceil divisions. Work is proportional to the segment's length (a
+collision check stops at the first blocked cell); one compiled walk (:func:`_walk`) serves every
+function here.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 __all__ = ["segments_collide", "segment_collides", "segments_min", "touched_cells", "touched_cells_flat"]
@@ -31,76 +33,126 @@ def _to_doubled(points: np.ndarray) -> np.ndarray:
     return rounded.astype(np.int64)
 
 
-def _sweep(
-    x0: np.ndarray, y0: np.ndarray, x1: np.ndarray, y1: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Cells touched by shallow segments (|dx| >= |dy|, x0 <= x1), doubled coordinates.
+def _endpoints(p0: np.ndarray, p1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Both endpoint arrays as doubled int64 (N, 2), checked to match."""
+    p0 = np.asarray(p0).reshape(-1, 2)
+    p1 = np.asarray(p1).reshape(-1, 2)
+    if p0.shape != p1.shape:
+        raise ValueError(f"p0 and p1 must have the same shape, got {p0.shape} and {p1.shape}")
+    return _to_doubled(p0), _to_doubled(p1)
 
-    Returns (segment index, column, first row, last row), one entry per (segment, column) pair; the
-    touched rows of that column are first..last, at most three of them.
-    """
-    c_lo = -((1 - x0) // 2)  # ceil((x0 - 1) / 2)
-    c_hi = (x1 + 1) // 2
-    counts = c_hi - c_lo + 1
-    seg = np.repeat(np.arange(x0.size), counts)
-    starts = np.cumsum(counts) - counts
-    col = c_lo[seg] + (np.arange(seg.size) - starts[seg])
-    dx = (x1 - x0)[seg]
-    dy = (y1 - y0)[seg]
-    sx0 = x0[seg]
-    sy0 = y0[seg]
-    xa = np.maximum(sx0, 2 * col - 1)
-    xb = np.minimum(x1[seg], 2 * col + 1)
-    point = dx == 0
-    dxs = np.where(point, 1, dx)
-    # y(X) = (y0·dx + (X − x0)·dy) / dx: numerators at both ends of the column's x-interval.
-    na = sy0 * dxs + (xa - sx0) * dy
-    nb = sy0 * dxs + (xb - sx0) * dy
-    n_min = np.minimum(na, nb)
-    n_max = np.maximum(na, nb)
-    r_lo = -((dxs - n_min) // (2 * dxs))  # ceil((y_min − 1) / 2)
-    r_hi = (n_max + dxs) // (2 * dxs)  # floor((y_max + 1) / 2)
-    return seg, col, r_lo, r_hi
+
+@numba.njit(cache=True, nogil=True)
+def _walk(x0, y0, x1, y1, rows, cols):  # type: ignore[no-untyped-def]
+    """The cells (row, col) one segment touches, doubled coordinates, written to ``rows``, ``cols`` (room
+    for ``_room``); returns how many."""
+    steep = abs(y1 - y0) > abs(x1 - x0)
+    if steep:  # swept along rows: swap the axes
+        x0, y0, x1, y1 = y0, x0, y1, x1
+    if x1 < x0:
+        x0, y0, x1, y1 = x1, y1, x0, y0
+    dx, dy = x1 - x0, y1 - y0
+    dxs = dx if dx != 0 else 1
+    m = 0
+    for major in range(-((1 - x0) // 2), (x1 + 1) // 2 + 1):  # ceil((x0 - 1) / 2) .. floor((x1 + 1) / 2)
+        xa = max(x0, 2 * major - 1)
+        xb = min(x1, 2 * major + 1)
+        # y(X) = (y0·dx + (X − x0)·dy) / dx: numerators at both ends of the column's x-interval.
+        na = y0 * dxs + (xa - x0) * dy
+        nb = y0 * dxs + (xb - x0) * dy
+        lo = -((dxs - min(na, nb)) // (2 * dxs))  # ceil((y_min − 1) / 2)
+        hi = (max(na, nb) + dxs) // (2 * dxs)  # floor((y_max + 1) / 2)
+        for minor in range(lo, hi + 1):
+            if steep:
+                rows[m], cols[m] = major, minor
+            else:
+                rows[m], cols[m] = minor, major
+            m += 1
+    return m
+
+
+@numba.njit(cache=True, nogil=True)
+def _room(a, b):  # type: ignore[no-untyped-def]
+    """Cells one walk can write at most, over the segments (doubled a, b (N, 2)): 3 per column or row."""
+    longest = 0
+    for i in range(a.shape[0]):
+        longest = max(longest, abs(b[i, 0] - a[i, 0]), abs(b[i, 1] - a[i, 1]))
+    return 3 * (longest // 2 + 3)
+
+
+@numba.njit(cache=True, nogil=True)
+def _collide(blocked, a, b):  # type: ignore[no-untyped-def]
+    h, w = blocked.shape
+    n = a.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    room = _room(a, b)
+    rows = np.empty(room, dtype=np.int64)
+    cols = np.empty(room, dtype=np.int64)
+    for i in range(n):
+        m = _walk(a[i, 0], a[i, 1], b[i, 0], b[i, 1], rows, cols)
+        for j in range(m):
+            r, c = rows[j], cols[j]
+            if r < 0 or r >= h or c < 0 or c >= w or blocked[r, c]:
+                out[i] = True
+                break
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _minimum(field, a, b, outside):  # type: ignore[no-untyped-def]
+    h, w = field.shape
+    n = a.shape[0]
+    out = np.full(n, np.inf)
+    room = _room(a, b)
+    rows = np.empty(room, dtype=np.int64)
+    cols = np.empty(room, dtype=np.int64)
+    for i in range(n):
+        m = _walk(a[i, 0], a[i, 1], b[i, 0], b[i, 1], rows, cols)
+        best = np.inf
+        for j in range(m):
+            r, c = rows[j], cols[j]
+            value = outside if r < 0 or r >= h or c < 0 or c >= w else np.float64(field[r, c])
+            best = min(best, value)
+        out[i] = best
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _flat(a, b):  # type: ignore[no-untyped-def]
+    n = a.shape[0]
+    room = _room(a, b)
+    rows = np.empty(room, dtype=np.int64)
+    cols = np.empty(room, dtype=np.int64)
+    total = 0
+    for i in range(n):
+        total += _walk(a[i, 0], a[i, 1], b[i, 0], b[i, 1], rows, cols)
+    seg = np.empty(total, dtype=np.int64)
+    out_r = np.empty(total, dtype=np.int64)
+    out_c = np.empty(total, dtype=np.int64)
+    at = 0
+    for i in range(n):
+        m = _walk(a[i, 0], a[i, 1], b[i, 0], b[i, 1], rows, cols)
+        seg[at : at + m] = i
+        out_r[at : at + m] = rows[:m]
+        out_c[at : at + m] = cols[:m]
+        at += m
+    return seg, out_r, out_c
 
 
 def touched_cells(p0: np.ndarray, p1: np.ndarray) -> list[np.ndarray]:
-    """For each segment, the (row, col) cells whose closed squares it touches, as int arrays (K, 2).
-
-    Slow reference-friendly form of the kernel; ``segments_collide`` is the fast path.
-    """
+    """For each segment, the (row, col) cells whose closed squares it touches, as int arrays (K, 2)."""
     seg, rows, cols = touched_cells_flat(np.atleast_2d(p0), np.atleast_2d(p1))
     n = np.atleast_2d(p0).shape[0]
-    return [np.stack([rows[seg == i], cols[seg == i]], axis=1) for i in range(n)]
+    bounds = np.searchsorted(seg, np.arange(n + 1))  # by segment, in order
+    cells = np.stack([rows, cols], axis=1)
+    return [cells[bounds[i] : bounds[i + 1]] for i in range(n)]
 
 
 def touched_cells_flat(p0: np.ndarray, p1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Every (segment, cell) pair a batch of segments touches, flat: (segment index, row, col) int arrays;
-    the kernel behind :func:`segments_collide`, for callers that reduce a field over the touched cells."""
-    a = _to_doubled(p0)
-    b = _to_doubled(p1)
-    ax, ay, bx, by = a[:, 0], a[:, 1], b[:, 0], b[:, 1]
-    steep = np.abs(by - ay) > np.abs(bx - ax)
-    # Steep segments are swept along rows: swap the axes, then order every segment by its sweep axis.
-    u0 = np.where(steep, ay, ax)
-    v0 = np.where(steep, ax, ay)
-    u1 = np.where(steep, by, bx)
-    v1 = np.where(steep, bx, by)
-    flip = u1 < u0
-    u0, u1 = np.where(flip, u1, u0), np.where(flip, u0, u1)
-    v0, v1 = np.where(flip, v1, v0), np.where(flip, v0, v1)
-    seg, major, m_lo, m_hi = _sweep(u0, v0, u1, v1)
-    span = m_hi - m_lo + 1
-    segs = [seg, seg, seg]
-    majors = [major, major, major]
-    minors = [m_lo, m_lo + 1, m_lo + 2]
-    keep = [span >= 1, span >= 2, span >= 3]
-    seg_all = np.concatenate([s[k] for s, k in zip(segs, keep, strict=True)])
-    major_all = np.concatenate([s[k] for s, k in zip(majors, keep, strict=True)])
-    minor_all = np.concatenate([s[k] for s, k in zip(minors, keep, strict=True)])
-    st = steep[seg_all]
-    rows = np.where(st, major_all, minor_all)
-    cols = np.where(st, minor_all, major_all)
-    return seg_all, rows, cols
+    """Every (segment, cell) pair a batch of segments touches, flat and by segment: (segment index, row,
+    col) int64 arrays, for callers that reduce a field over the touched cells."""
+    a, b = _endpoints(p0, p1)
+    return _flat(a, b)
 
 
 def segments_collide(blocked: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
@@ -117,71 +169,19 @@ def segments_collide(blocked: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.
     -------
     ndarray of bool, shape (N,)
     """
-    p0 = np.asarray(p0).reshape(-1, 2)
-    p1 = np.asarray(p1).reshape(-1, 2)
-    if p0.shape != p1.shape:
-        raise ValueError(f"p0 and p1 must have the same shape, got {p0.shape} and {p1.shape}")
-    n = p0.shape[0]
-    if n == 0:
-        return np.zeros(0, dtype=bool)
-    seg, rows, cols = touched_cells_flat(p0, p1)
-    h, w = blocked.shape
-    inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
-    hit = np.ones(seg.size, dtype=bool)
-    hit[inside] = blocked[rows[inside], cols[inside]]
-    return np.bincount(seg[hit], minlength=n) > 0
+    a, b = _endpoints(p0, p1)
+    return _collide(np.asarray(blocked, dtype=bool), a, b)
 
 
 def segment_collides(blocked: np.ndarray, p0: tuple[float, float], p1: tuple[float, float]) -> bool:
-    """Single-segment form of :func:`segments_collide`, in plain Python: the same integer sweep, without
-    the array set-up that dominates for one short segment (a query's start/goal join)."""
-    x0, y0 = round(2 * p0[0]), round(2 * p0[1])
-    x1, y1 = round(2 * p1[0]), round(2 * p1[1])
-    h, w = blocked.shape
-    if abs(y1 - y0) > abs(x1 - x0):  # steep: sweep rows
-        x0, y0, x1, y1 = y0, x0, y1, x1
-        n_major, n_minor = h, w
-
-        def is_blocked(major: int, minor: int) -> bool:
-            return bool(blocked[major, minor])
-    else:
-        n_major, n_minor = w, h
-
-        def is_blocked(major: int, minor: int) -> bool:
-            return bool(blocked[minor, major])
-
-    if x1 < x0:
-        x0, y0, x1, y1 = x1, y1, x0, y0
-    dx, dy = x1 - x0, y1 - y0
-    dxs = dx if dx else 1
-    for col in range(-((1 - x0) // 2), (x1 + 1) // 2 + 1):
-        xa = max(x0, 2 * col - 1)
-        xb = min(x1, 2 * col + 1)
-        na = y0 * dxs + (xa - x0) * dy
-        nb = y0 * dxs + (xb - x0) * dy
-        r_lo = -((dxs - min(na, nb)) // (2 * dxs))
-        r_hi = (max(na, nb) + dxs) // (2 * dxs)
-        for row in range(r_lo, r_hi + 1):
-            if not (0 <= col < n_major and 0 <= row < n_minor) or is_blocked(col, row):
-                return True
-    return False
+    """Single-segment form of :func:`segments_collide` (a query's start/goal join)."""
+    a = np.array([[round(2 * p0[0]), round(2 * p0[1])]], dtype=np.int64)
+    b = np.array([[round(2 * p1[0]), round(2 * p1[1])]], dtype=np.int64)
+    return bool(_collide(np.asarray(blocked, dtype=bool), a, b)[0])
 
 
 def segments_min(field: np.ndarray, p0: np.ndarray, p1: np.ndarray, *, outside: float = 0.0) -> np.ndarray:
     """The smallest value of ``field`` (H, W) over the cells each segment touches (the same exact cells
     as :func:`segments_collide`); a touched cell off the map counts as ``outside``. Float (N,)."""
-    p0 = np.asarray(p0).reshape(-1, 2)
-    p1 = np.asarray(p1).reshape(-1, 2)
-    if p0.shape != p1.shape:
-        raise ValueError(f"p0 and p1 must have the same shape, got {p0.shape} and {p1.shape}")
-    n = p0.shape[0]
-    out = np.full(n, np.inf)
-    if n == 0:
-        return out
-    seg, rows, cols = touched_cells_flat(p0, p1)
-    h, w = field.shape
-    inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
-    values = np.full(seg.size, float(outside))
-    values[inside] = field[rows[inside], cols[inside]]
-    np.minimum.at(out, seg, values)
-    return out
+    a, b = _endpoints(p0, p1)
+    return _minimum(np.asarray(field), a, b, float(outside))
