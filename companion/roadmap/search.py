@@ -1,11 +1,11 @@
-"""Graph search kernels of a roadmap query: compiled Dijkstra, and the clearance-weighted search.
+"""Graph search kernels of a roadmap query: compiled A*, and the clearance-weighted search.
 
-:class:`RoadmapSearch` holds a roadmap's graph once as a SciPy CSR matrix (built lazily by
-:class:`~companion.roadmap.graph.Roadmap`) and answers vertex-to-vertex queries with SciPy's compiled
-Dijkstra (``scipy.sparse.csgraph.dijkstra``). On the k-NN skeleton roadmaps of this project a full
-compiled Dijkstra from the start vertex costs less than the pure-Python A* it replaces, which pays about a
-microsecond per relaxed edge: the answer is the same shortest path (the same length; the same vertex
-sequence unless two paths tie).
+:class:`RoadmapSearch` holds a roadmap's graph once as CSR arrays (built lazily by
+:class:`~companion.roadmap.graph.Roadmap`) and answers vertex-to-vertex queries with a compiled A* (numba,
+:func:`_astar`; the Euclidean heuristic is admissible and consistent because every edge weighs its
+Euclidean length), which stops when the goal is closed. The answer is the same shortest path as the
+pure-Python A* it is tested against (:func:`astar_lists`; the same length, the same vertex sequence
+unless two paths tie).
 
 The roadmap's vertices all have degree ≥ k (every vertex is joined to its k nearest neighbours where the
 segment is free), so a skeleton roadmap has no chains of degree-2 vertices to contract into a junction graph;
@@ -33,10 +33,9 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy import ndimage
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from companion.errors import NoPathError
 from companion.maps.arrays import unique_sorted
@@ -54,9 +53,6 @@ __all__ = [
 NO_PATH_REASON = "the roadmap does not join start and goal (its components are not repaired)"
 _HALF_DIAGONAL_PX = math.sqrt(0.5) + 1e-9  # a touched cell's centre lies this close to the segment
 _MIN_STEP_PX = 0.5  # below this free radius the disc walk gives up (the exact test decides)
-# Up to this many vertices a pure-Python A* (Euclidean heuristic) beats the compiled Dijkstra's call
-# overhead (measured: 0.017 vs 0.026 ms at about 100 vertices, 0.11 vs 0.046 ms at about 800).
-PYTHON_MAX_VERTICES = 200
 _LEVEL_CACHE = 16  # clearance levels whose subgraphs are kept
 
 
@@ -168,9 +164,8 @@ class RoadmapSearch:
         The clearance of every edge (:func:`companion.roadmap.costs.edge_clearance_px`), called on the first
         query with a clearance weight > 0 (a distance transform of the map: not needed otherwise).
     vertices_xy : float (V, 2), optional
-        Vertex coordinates (cells); with them, graphs of at most :data:`PYTHON_MAX_VERTICES` vertices are
-        searched by a pure-Python A* with the Euclidean heuristic (admissible: every edge weighs at least
-        its Euclidean length), faster there than the compiled call.
+        Vertex coordinates (cells), for the A* heuristic (admissible: every edge weighs at least its
+        Euclidean length); without them the search is Dijkstra's.
     """
 
     def __init__(
@@ -195,16 +190,15 @@ class RoadmapSearch:
         self._dst = dst[order]
         self._arc_len = lengths[self._arc_edge]
         self._indptr = np.searchsorted(src[order], np.arange(n + 1))
-        self._graph = csr_matrix((self._arc_len, self._dst, self._indptr), shape=(n, n))
         keys = src[order] * n + self._dst
         self._arc_keys_order = np.argsort(keys, kind="stable")
         self._arc_keys_sorted = keys[self._arc_keys_order]
         self._edge_clearance = edge_clearance
-        self._xy = None if vertices_xy is None else np.asarray(vertices_xy, dtype=np.float64).reshape(n, 2)
-        self._lists: tuple[list[int], list[int], list[float]] | None = None
-        self._small = self._xy is not None and n <= PYTHON_MAX_VERTICES
+        # No coordinates: a zero heuristic (the search is Dijkstra's).
+        xy = np.zeros((n, 2)) if vertices_xy is None else np.asarray(vertices_xy, dtype=np.float64)
+        self._xy = np.ascontiguousarray(xy.reshape(n, 2))
         self._cache_lock = threading.Lock()
-        self._level_cache: dict[float | None, tuple[csr_matrix | None, list[float] | None]] = {}
+        self._level_cache: dict[float | None, np.ndarray] = {}
         self._arc_clear: np.ndarray | None = None
         self._levels: np.ndarray | None = None
 
@@ -223,35 +217,17 @@ class RoadmapSearch:
         """The clearance of every arc, float (2E,) cells, in CSR order; computed on the first call."""
         return self._clearances()[0]
 
-    def _astar(self, s: int, g: int, wt: list[float]) -> tuple[list[int], float] | None:
-        """Pure-Python A* over the CSR arcs weighted ``wt`` (inf: no arc); None when g is unreached."""
-        assert self._xy is not None and self._lists is not None
-        indptr, nbr, _ = self._lists
-        return astar_lists(indptr, nbr, wt, self._xy, s, g)
-
-    def _level(self, t: float | None) -> tuple[csr_matrix | None, list[float] | None]:
-        """The graph without the arcs of clearance < ``t`` (None: all arcs): a CSR matrix for the compiled
-        search, or the arc weights as a list (inf: removed) for the small-graph A*. Cached per level (the
-        same few levels recur from query to query)."""
+    def _level(self, t: float | None) -> np.ndarray:
+        """The arc weights without the arcs of clearance < ``t`` (inf; None: all arcs). Cached per level
+        (the same few levels recur from query to query)."""
         hit = self._level_cache.get(t)
         if hit is not None:
             return hit
         if t is None:
-            data = self._arc_len
+            hit = self._arc_len
         else:
             arc_clear, _ = self._clearances()
-            data = np.where(arc_clear >= t, self._arc_len, np.inf)
-        if self._small:
-            if self._lists is None:
-                self._lists = (self._indptr.tolist(), self._dst.tolist(), [])
-            hit = (None, data.tolist())
-        else:
-            hit = (
-                self._graph
-                if t is None
-                else csr_matrix((data, self._dst, self._indptr), shape=self._graph.shape),
-                None,
-            )
+            hit = np.where(arc_clear >= t, self._arc_len, np.inf)
         with self._cache_lock:  # queries may come from several threads (the daemon's replans)
             if len(self._level_cache) >= _LEVEL_CACHE:
                 self._level_cache.pop(next(k for k in self._level_cache if k is not None))
@@ -260,24 +236,10 @@ class RoadmapSearch:
 
     def _search(self, s: int, g: int, t: float | None) -> tuple[list[int], float] | None:
         """The shortest chain on the arcs of clearance ≥ ``t`` (None: all); None when g is unreached."""
-        graph, weights = self._level(t)
-        if graph is None:
-            assert weights is not None
-            return self._astar(s, g, weights)
-        return self._shortest(s, g, graph)
-
-    def _shortest(self, s: int, g: int, graph: csr_matrix) -> tuple[list[int], float] | None:
-        dist, pred = dijkstra(graph, directed=True, indices=s, return_predecessors=True)
-        length = float(dist[g])
+        length, chain = _astar(self._indptr, self._dst, self._level(t), self._xy, s, g)
         if not math.isfinite(length):
             return None
-        chain = [g]
-        v = g
-        item = pred.item  # a Python int per step, faster than indexing a numpy array
-        while v != s:
-            v = item(v)
-            chain.append(v)
-        return chain[::-1], length
+        return chain.tolist(), length
 
     def _chain_clearance(self, chain: list[int]) -> float:
         """μ of a vertex chain: the least clearance of its edges (inf for a single vertex)."""
@@ -329,3 +291,74 @@ class RoadmapSearch:
             if j <= best_j:  # a tie goes to the wider path
                 best, best_j = SearchResult(chain, length, mu, searches), j
         return SearchResult(best.chain, best.length_px, best.min_clearance_px, searches)
+
+
+@numba.njit(cache=True, nogil=True)
+def _astar(indptr, nbr, wt, xy, s, g):  # type: ignore[no-untyped-def]
+    """Compiled A* from ``s`` to ``g`` over CSR arcs (targets ``nbr``, weights ``wt``, inf: no arc) with
+    the Euclidean heuristic on ``xy`` (V, 2); stops when ``g`` is closed. A binary heap with lazy deletion:
+    a vertex enters once per arc that lowers it (the heuristic is consistent, so a closed vertex is never
+    lowered again). Returns (cost, chain int64 from s to g); cost inf and an empty chain when ``g`` is
+    unreached."""
+    n = indptr.size - 1
+    cost = np.full(n, np.inf)
+    pred = np.full(n, -1, dtype=np.int64)
+    closed = np.zeros(n, dtype=np.bool_)
+    gx, gy = xy[g, 0], xy[g, 1]
+    keys = np.empty(nbr.size + 1, dtype=np.float64)
+    vals = np.empty(nbr.size + 1, dtype=np.int64)
+    cost[s] = 0.0
+    keys[0], vals[0] = math.hypot(xy[s, 0] - gx, xy[s, 1] - gy), s
+    size = 1
+    while size > 0:
+        v = vals[0]
+        size -= 1  # pop the root: sift the last entry down from the top
+        key, val = keys[size], vals[size]
+        i = 0
+        while True:
+            child = 2 * i + 1
+            if child >= size:
+                break
+            if child + 1 < size and keys[child + 1] < keys[child]:
+                child += 1
+            if keys[child] >= key:
+                break
+            keys[i], vals[i] = keys[child], vals[child]
+            i = child
+        if size > 0:
+            keys[i], vals[i] = key, val
+        if closed[v]:
+            continue
+        if v == g:
+            break
+        closed[v] = True
+        cv = cost[v]
+        for e in range(indptr[v], indptr[v + 1]):
+            u = nbr[e]
+            nc = cv + wt[e]
+            if nc < cost[u] and not closed[u]:
+                cost[u] = nc
+                pred[u] = v
+                key = nc + math.hypot(xy[u, 0] - gx, xy[u, 1] - gy)
+                i = size  # push: sift up from the bottom
+                size += 1
+                while i > 0:
+                    parent = (i - 1) >> 1
+                    if keys[parent] <= key:
+                        break
+                    keys[i], vals[i] = keys[parent], vals[parent]
+                    i = parent
+                keys[i], vals[i] = key, u
+    if cost[g] == np.inf:
+        return np.inf, np.zeros(0, dtype=np.int64)
+    steps = 1
+    v = g
+    while v != s:
+        v = pred[v]
+        steps += 1
+    chain = np.empty(steps, dtype=np.int64)
+    v = g
+    for i in range(steps - 1, -1, -1):
+        chain[i] = v
+        v = pred[v]
+    return cost[g], chain
