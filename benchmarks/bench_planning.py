@@ -44,7 +44,6 @@ def _before(rm: Roadmap) -> Roadmap:
     exact segment test only, the search with the pure-Python A* (the 'before' row)."""
     old = Roadmap(rm.grid, rm.vertices_rc, rm.edges, method=rm.method)
     old.__dict__["search"] = _PythonAStar(old)  # replaces the cached compiled search
-    old.__dict__["_reach_px"] = np.zeros(rm.grid.shape)  # no free-disc walk: every join checks exactly
     return old
 
 

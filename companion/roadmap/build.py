@@ -96,7 +96,7 @@ def roadmap_from_vertices(
     timings = dict(timings_ms or {})
     vertices_rc = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
     t = time.perf_counter()
-    edges, _ = knn_edges(vertices_rc, grid.occupied, k)
+    edges = knn_edges(vertices_rc, grid.occupied, k)
     timings["graph"] = _lap(t)
     report: dict[str, int] = {}
     regions = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)

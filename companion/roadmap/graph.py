@@ -26,7 +26,7 @@ from companion.maps.arrays import unique_sorted
 from companion.maps.grid import OccupancyGrid
 from companion.maps.gridpaths import nearest_path
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions
-from companion.roadmap.collision import segment_collides, segments_collide
+from companion.roadmap.collision import segments_collide
 from companion.roadmap.components import component_ids
 from companion.roadmap.costs import edge_clearance_px
 from companion.roadmap.export import roadmap_to_networkx
@@ -34,26 +34,24 @@ from companion.roadmap.polygons import obstacle_polygons
 
 if TYPE_CHECKING:
     import networkx as nx
-from companion.roadmap.search import RoadmapSearch, astar_lists, reach_field_px, segment_in_free_discs
+from companion.roadmap.search import RoadmapSearch, astar_lists
 
 __all__ = ["Roadmap", "RoadmapPath", "knn_edges", "check_query", "DEFAULT_K"]
 
 DEFAULT_K = 6
-# Up to this length (cells) a single segment is checked faster in plain Python than by the array kernel.
-_SCALAR_CHECK_MAX_PX = 24.0
 _BRUTE_FORCE_MAX_VERTICES = 1024
 
 
-def knn_edges(vertices_rc: np.ndarray, occupied: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+def knn_edges(vertices_rc: np.ndarray, occupied: np.ndarray, k: int) -> np.ndarray:
     """Join every vertex to its k nearest neighbours where the segment is collision-free.
 
-    Returns (edges int64 (E, 2) with i < j, lengths float64 (E,) in cells).
+    Returns edges int64 (E, 2) with i < j.
     """
     if k < 1:
         raise InputError(f"k must be at least 1, got {k}")
     n = vertices_rc.shape[0]
     if n < 2:
-        return np.zeros((0, 2), dtype=np.int64), np.zeros(0)
+        return np.zeros((0, 2), dtype=np.int64)
     kk = min(k + 1, n)
     _, nbr = cKDTree(vertices_rc).query(vertices_rc, k=kk)
     src = np.repeat(np.arange(n), kk - 1)
@@ -64,9 +62,7 @@ def knn_edges(vertices_rc: np.ndarray, occupied: np.ndarray, k: int) -> tuple[np
     lo, hi = key // n, key % n
     pts = vertices_rc[:, ::-1]  # (x = col, y = row) for the collision kernel
     ok = ~segments_collide(occupied, pts[lo], pts[hi])
-    edges = np.stack([lo[ok], hi[ok]], axis=1)
-    lengths = np.hypot(*(vertices_rc[edges[:, 0]] - vertices_rc[edges[:, 1]]).T.astype(np.float64))
-    return edges, lengths
+    return np.stack([lo[ok], hi[ok]], axis=1)
 
 
 def check_query(
@@ -148,12 +144,12 @@ class Roadmap:
         self._tree = cKDTree(self.vertices_rc) if len(self.vertices_rc) else None
         self._xy = self.vertices_rc[:, ::-1].astype(np.float64)
         self._xy_int = np.ascontiguousarray(self.vertices_rc[:, ::-1])
-        self._xy_list = [tuple(p) for p in self._xy.tolist()]
-        self._adjacency = self._build_adjacency()
 
     # ----------------------------------------------------------------------------------------------
-    def _build_adjacency(self) -> tuple[list[int], list[int], list[float]]:
-        """CSR adjacency as plain lists (indptr, neighbour, length), fastest to walk from Python."""
+    @cached_property
+    def _adjacency(self) -> tuple[list[int], list[int], list[float]]:
+        """CSR adjacency as plain lists (indptr, neighbour, length) for the pure-Python reference A*
+        (:meth:`_astar`), built on its first use."""
         n = len(self.vertices_rc)
         src = np.concatenate([self.edges[:, 0], self.edges[:, 1]])
         dst = np.concatenate([self.edges[:, 1], self.edges[:, 0]])
@@ -175,12 +171,6 @@ class Roadmap:
             edge_clearance=lambda: edge_clearance_px(self.grid.free, self.vertices_rc, self.edges),
             vertices_xy=self._xy,
         )
-
-    @cached_property
-    def _reach_px(self) -> np.ndarray:
-        """Per cell, the distance to the nearest cell that is not free or off the map (a distance
-        transform, computed on the first long join: :func:`companion.roadmap.search.reach_field_px`)."""
-        return reach_field_px(self.grid.free)
 
     @cached_property
     def obstacles(self) -> list[Polygon]:
@@ -252,29 +242,17 @@ class Roadmap:
         if self._tree is None:
             raise NoPathError(f"the roadmap has no vertex in the free region of the {what}")
         p = np.array([[cell[1], cell[0]]], dtype=np.int64)
-        xy = (float(cell[1]), float(cell[0]))
-        # The nearest few are tried one by one in plain Python (usually the first is visible); a larger
-        # neighbourhood is checked as one vectorized batch. On small roadmaps a brute-force distance beats
-        # the KD-tree's call overhead.
+        # The nearest few are checked first (usually the first is visible), then a larger neighbourhood. On
+        # small roadmaps a brute-force distance beats the KD-tree's call overhead.
         kk = min(4, self.vertex_count)
         if self.vertex_count <= _BRUTE_FORCE_MAX_VERTICES:
             d2 = (self.vertices_rc[:, 0] - cell[0]) ** 2 + (self.vertices_rc[:, 1] - cell[1]) ** 2
             near = np.argpartition(d2, kk - 1)[:kk] if kk < self.vertex_count else np.arange(kk)
             near = near[np.argsort(d2[near], kind="stable")]
-            far_px = float(np.sqrt(d2[near[-1]]))
         else:
-            dist, near = self._tree.query(cell, k=kk)
-            near = np.atleast_1d(near)
-            far_px = float(np.max(dist))
+            near = np.atleast_1d(self._tree.query(cell, k=kk)[1])
         near = near[self.vertex_region[near] == region]
-        if near.size and far_px <= _SCALAR_CHECK_MAX_PX:
-            for v in near.tolist():
-                if not segment_collides(self._occupied, xy, self._xy_list[v]):
-                    return int(v), [cell]
-        elif near.size:  # long segments: one vectorized call costs less than a Python walk along each
-            # ... unless a walk of free discs proves the nearest one visible in a few steps (open space)
-            if segment_in_free_discs(self._reach_px, xy, self._xy_list[int(near[0])]):
-                return int(near[0]), [cell]
+        if near.size:
             free = ~segments_collide(self._occupied, np.repeat(p, near.size, axis=0), self._xy_int[near])
             if free.any():
                 return int(near[np.argmax(free)]), [cell]

@@ -35,7 +35,6 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-from scipy import ndimage
 
 from companion.errors import NoPathError
 from companion.maps.arrays import unique_sorted
@@ -46,61 +45,10 @@ __all__ = [
     "SearchResult",
     "NO_PATH_REASON",
     "astar_lists",
-    "reach_field_px",
-    "segment_in_free_discs",
 ]
 
 NO_PATH_REASON = "the roadmap does not join start and goal (its components are not repaired)"
-_HALF_DIAGONAL_PX = math.sqrt(0.5) + 1e-9  # a touched cell's centre lies this close to the segment
-_MIN_STEP_PX = 0.5  # below this free radius the disc walk gives up (the exact test decides)
 _LEVEL_CACHE = 16  # clearance levels whose subgraphs are kept
-
-
-def reach_field_px(free: np.ndarray) -> np.ndarray:
-    """Float (H, W): per free cell, a lower bound of the distance (cells, centre to centre) to the nearest
-    cell that is not free or lies off the map; 0 on cells that are not free. For
-    :func:`segment_in_free_discs`. The chessboard distance transform (max(|dr|, |dc|) ≤ the Euclidean
-    distance) costs a tenth of the Euclidean one on a 1024² map and loses little in open space."""
-    free = np.asarray(free, dtype=bool)
-    h, w = free.shape
-    if (~free).any():
-        dt = np.asarray(ndimage.distance_transform_cdt(free, metric="chessboard"), dtype=np.float64)
-    else:
-        dt = np.full((h, w), np.inf)
-    rows = np.minimum(np.arange(h) + 1, h - np.arange(h))
-    cols = np.minimum(np.arange(w) + 1, w - np.arange(w))
-    edge = np.minimum.outer(rows, cols).astype(np.float64)
-    return np.where(free, np.minimum(dt, edge), 0.0)
-
-
-def segment_in_free_discs(reach: np.ndarray, p0: tuple[float, float], p1: tuple[float, float]) -> bool:
-    """True when the segment p0 → p1 (image x = column, y = row) provably touches free on-map cells only;
-    False when not proven (then the exact supercover test must decide).
-
-    A walk of discs along the segment: at a point p, with a the cell nearest p and ρ = ``reach[a]``
-    (:func:`reach_field_px`, or any lower bound of the distance from a to a cell that is not free or off
-    the map), every cell whose square the segment touches within r = ρ − |p − a| − √½ of p
-    has its centre within √½ + r + |p − a| < ρ of a's, so it is free and on the map; the walk steps to
-    the end of the proven stretch and stops when the radius falls below half a cell. Exact in the sense
-    that matters: it never says True for a segment :func:`~companion.roadmap.collision.segments_collide`
-    would refuse."""
-    x0, y0 = p0
-    dx, dy = p1[0] - x0, p1[1] - y0
-    length = math.hypot(dx, dy)
-    h, w = reach.shape
-    t = 0.0
-    while True:
-        f = t / length if length > 0 else 0.0
-        px, py = x0 + dx * f, y0 + dy * f
-        c, r = int(math.floor(px + 0.5)), int(math.floor(py + 0.5))
-        if not (0 <= r < h and 0 <= c < w):
-            return False
-        radius = float(reach[r, c]) - math.hypot(px - c, py - r) - _HALF_DIAGONAL_PX
-        if radius < _MIN_STEP_PX:
-            return False
-        t += radius
-        if t >= length:
-            return True
 
 
 def astar_lists(

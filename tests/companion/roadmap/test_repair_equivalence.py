@@ -222,7 +222,7 @@ def test_repair_matches_the_reference_on_many_maps() -> None:
         for drop in drops:
             v = np.argwhere(skeleton)
             v = v[rng.random(len(v)) >= drop]
-            e, _ = knn_edges(v, grid.occupied, 6)
+            e = knn_edges(v, grid.occupied, 6)
             got, ref = _check_case(f"{name} drop {drop}", grid, labels, v, e, queries)
             new_total += got
             ref_total += ref

@@ -9,8 +9,7 @@ import pytest
 
 from companion.errors import NoPathError
 from companion.maps.regions import sample_queries
-from companion.roadmap.collision import segments_collide
-from companion.roadmap.search import RoadmapSearch, reach_field_px, segment_in_free_discs
+from companion.roadmap.search import RoadmapSearch
 from tests.companion.roadmap.search_maps import roadmaps, vertex_pairs
 
 
@@ -81,50 +80,6 @@ def test_roadmap_queries_match_the_astar_chain_length():
             chain = np.asarray(path.vertex_ids)
             d = rm.vertices_rc[chain[1:]] - rm.vertices_rc[chain[:-1]]
             assert math.isclose(float(np.hypot(d[:, 0], d[:, 1]).sum()), ref, abs_tol=1e-9)
-
-
-def _large_grids():
-    from companion.maps.dungeon import DungeonParams, generate_dungeons
-    from companion.maps.grid import OccupancyGrid
-
-    maps, _ = generate_dungeons(2, seed=11, params=DungeonParams().scaled(512))
-    return [OccupancyGrid.from_obstacles(m) for m in maps] + [rm.grid for _, rm in roadmaps()[::3]]
-
-
-def test_free_disc_walk_never_passes_a_segment_the_exact_test_refuses():
-    rng = np.random.default_rng(5)
-    proven = 0
-    for grid in _large_grids():
-        reach = reach_field_px(grid.free)
-        cells = np.argwhere(grid.free)
-        a = cells[rng.integers(0, len(cells), 3000)][:, ::-1]
-        b = np.clip(a + rng.integers(-120, 121, a.shape), 0, np.array(grid.shape)[::-1] - 1)
-        exact_free = ~segments_collide(grid.occupied, a, b)
-        for i in range(len(a)):
-            if segment_in_free_discs(reach, tuple(map(float, a[i])), tuple(map(float, b[i]))):
-                assert exact_free[i], (a[i], b[i])
-                proven += 1
-    assert proven >= 500  # it proves many (open space), never a wrong one
-
-
-def test_joins_with_the_disc_walk_equal_the_exact_joins():
-    rng = np.random.default_rng(6)
-    from companion.roadmap.build import build_roadmap
-    from companion.roadmap.graph import Roadmap
-    from companion.skeleton import ZhangSuenSkeletonizer
-
-    joins = 0
-    for grid in _large_grids()[:2]:
-        rm = build_roadmap(grid, ZhangSuenSkeletonizer())
-        exact = Roadmap(grid, rm.vertices_rc, rm.edges, method=rm.method)
-        exact.__dict__["_reach_px"] = np.zeros(grid.shape)  # the walk proves nothing: exact tests only
-        for s, g in sample_queries(grid.free, 60, rng):
-            for cell in (s, g):
-                region = int(rm._labels[cell])
-                assert rm._join(cell, region, "start") == exact._join(cell, region, "start")
-                joins += 1
-            assert np.array_equal(rm.query(s, g).path_rc, exact.query(s, g).path_rc)
-    assert joins >= 200
 
 
 def test_concurrent_weighted_queries_agree_with_serial_ones():
