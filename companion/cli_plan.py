@@ -7,9 +7,8 @@ import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import networkx as nx
 import numpy as np
 
 from companion.cli_args import add_arguments, from_args
@@ -19,6 +18,9 @@ from companion.maps.io import load_map
 from companion.plot import plot_plans
 from companion.roadmap.export import EXPORT_FORMATS, roadmap_to_networkx, write_graph
 from companion.roadmap.planners import METHODS, PlannerOptions, PlanResult, make_planner
+
+if TYPE_CHECKING:
+    import networkx as nx
 
 __all__ = ["add_commands", "PlanConfig", "run_plan", "parse_point"]
 

@@ -23,7 +23,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import networkx as nx
 import numpy as np
 
 from companion.errors import InputError
@@ -31,6 +30,8 @@ from companion.maps.grid import OccupancyGrid
 from companion.roadmap.costs import edge_clearance_px
 
 if TYPE_CHECKING:  # the Roadmap calls this module: a type only, no import at run time
+    import networkx as nx
+
     from companion.roadmap.graph import Roadmap
 
 __all__ = ["roadmap_to_networkx", "euclidean", "write_graph", "EXPORT_FORMATS"]
@@ -49,6 +50,8 @@ def roadmap_to_networkx(roadmap: Roadmap, grid: OccupancyGrid | None = None) -> 
         grid, which for a robot radius > 0 is its configuration space (clearances then measure to the
         inflated obstacles).
     """
+    import networkx as nx  # here, not on the planner's import path
+
     g_map = roadmap.grid if grid is None else grid
     if g_map.shape != roadmap.grid.shape:
         raise InputError(f"the map is {g_map.shape}, the roadmap's grid {roadmap.grid.shape}")
@@ -90,6 +93,8 @@ def euclidean(graph: nx.Graph) -> Callable[[Any, Any], float]:
 
 def write_graph(graph: nx.Graph, path: str | Path) -> Path:
     """Write ``graph`` as GraphML (``.graphml``) or node-link JSON (``.json``); InputError otherwise."""
+    import networkx as nx  # here, not on the planner's import path
+
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix not in EXPORT_FORMATS:

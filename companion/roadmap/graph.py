@@ -19,7 +19,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.spatial import cKDTree
-from shapely.geometry import Polygon
 
 from companion.errors import InputError, MapFormatError, NoPathError
 from companion.maps.arrays import unique_sorted
@@ -29,11 +28,10 @@ from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.roadmap.collision import segments_collide
 from companion.roadmap.components import component_ids
 from companion.roadmap.costs import edge_clearance_px
-from companion.roadmap.export import roadmap_to_networkx
-from companion.roadmap.polygons import obstacle_polygons
 
 if TYPE_CHECKING:
     import networkx as nx
+    from shapely.geometry import Polygon
 from companion.roadmap.search import RoadmapSearch, astar_lists
 
 __all__ = ["Roadmap", "RoadmapPath", "knn_edges", "check_query", "DEFAULT_K"]
@@ -175,7 +173,10 @@ class Roadmap:
     @cached_property
     def obstacles(self) -> list[Polygon]:
         """The obstacles as exact polygons (SEEK_CORNERS + CONNECT_POLYGON, image frame, cells), traced on
-        first use: the edge check works on the grid itself, so a build does not need them."""
+        first use: the edge check works on the grid itself, so a build does not need them (nor a plan
+        the import of shapely)."""
+        from companion.roadmap.polygons import obstacle_polygons
+
         return obstacle_polygons(self._occupied)
 
     @property
@@ -193,7 +194,10 @@ class Roadmap:
     def to_networkx(self, grid: OccupancyGrid | None = None) -> nx.Graph:
         """This roadmap as a ``networkx.Graph``: nodes with (row, col) and metres, edges with length and
         clearance in cells and metres (:func:`companion.roadmap.export.roadmap_to_networkx`; ``grid``: the
-        map as drawn, for the clearances, default this roadmap's own grid)."""
+        map as drawn, for the clearances, default this roadmap's own grid; networkx is imported here, not
+        with the planner)."""
+        from companion.roadmap.export import roadmap_to_networkx
+
         return roadmap_to_networkx(self, grid)
 
     # ----------------------------------------------------------------------------------------------
