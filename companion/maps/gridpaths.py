@@ -16,12 +16,14 @@ Functions:
   fronts touch has a cheapest contact, and ``links`` picks among the contacts: their minimum spanning
   tree (the default) or each group's cheapest (a Borůvka round, what repair uses); the picked links are
   traced back through the predecessors.
-* :func:`nearest_path`: from one cell to the nearest of a set of targets, the search bounded by a radius
-  that grows until a target is reached (scipy's compiled Dijkstra, ``scipy.sparse.csgraph.dijkstra``,
-  on :func:`grid_graph`, a graph of the passable cells of a bounding box built with numpy).
-* :func:`shortest_path`: start to goal, exact (the grid A* baseline), also scipy's Dijkstra: the graph
-  holds only the cells of the octile ellipse ``octile(s, x) + octile(x, t) <= L``, which contains every
-  path of length <= L, and L grows until the goal is reached within it.
+* :func:`nearest_path`: from one cell to the nearest (by path) of a set of targets: a compiled Dijkstra
+  (numba, :func:`_grid_search`) that stops when it closes the first target.
+* :func:`shortest_path`: start to goal, exact (the grid A* baseline): the same compiled search as an A*
+  with the octile heuristic (consistent on this grid, so the length is optimal), ties in the queue going
+  to the deeper entry.
+
+Both touch only the cells they reach (their arrays are the grid's size, but a page is only written when
+the search gets there).
 
 Cells are (row, col); lengths are in cells.
 """
@@ -29,18 +31,16 @@ Cells are (row, col); lengths are in cells.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Literal
 
+import numba
 import numpy as np
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
+from scipy.sparse.csgraph import minimum_spanning_tree
 
-from companion.maps.cell_search import contacts, dial, neighbours
+from companion.maps.cell_search import DC, DR, contacts, dial, neighbours
 
 __all__ = [
-    "GridGraph",
-    "grid_graph",
     "spanning_paths",
     "first_per_key",
     "tree_pairs",
@@ -51,87 +51,7 @@ __all__ = [
 
 SQRT2 = math.sqrt(2.0)
 # Forward half of the 8-neighbourhood in raster order (the graph is undirected): E, SW, S, SE.
-_FORWARD = ((0, 1), (1, -1), (1, 0), (1, 1))
-_GROWTH = 2.0  # bound growth per retry of nearest_path / shortest_path
 _PY_KRUSKAL_MAX_PAIRS = 256  # up to this many candidate links, the spanning tree in plain Python
-
-
-@dataclass(frozen=True)
-class GridGraph:
-    """Passable cells of an (h, w) grid as an undirected graph.
-
-    ``csr`` float64 (N, N), each edge stored once (from the smaller node); ``cells`` int64 (N,) sorted flat
-    index of node i in the grid; ``shape`` (h, w); ``src``, ``dst``, ``weight`` the edge list (E,).
-    """
-
-    csr: csr_matrix
-    cells: np.ndarray
-    shape: tuple[int, int]
-    src: np.ndarray
-    dst: np.ndarray
-    weight: np.ndarray
-
-    def nodes_of(self, flat: np.ndarray) -> np.ndarray:
-        """Node of each flat cell index, -1 where the cell is not passable."""
-        flat = np.asarray(flat, dtype=np.int64)
-        if self.cells.size == 0:
-            return np.full(flat.shape, -1, dtype=np.int64)
-        pos = np.minimum(np.searchsorted(self.cells, flat), self.cells.size - 1)
-        return np.where(self.cells[pos] == flat, pos, -1)
-
-
-def grid_graph(
-    passable: np.ndarray, *, cell_cost: np.ndarray | None = None, corner_cutting: bool = False
-) -> GridGraph:
-    """Graph of the 8-connected steps between passable cells (dense: O(h·w) array work).
-
-    Parameters
-    ----------
-    passable : ndarray of bool, shape (h, w)
-    cell_cost : ndarray of float, shape (h, w), optional
-        Positive cost per cell; a step then costs its length times the mean of its two cells' costs.
-    corner_cutting : bool
-        Allow a diagonal step between two blocked orthogonal cells (False: the MovingAI rule).
-    """
-    ok_cells = np.asarray(passable, dtype=bool)
-    h, w = ok_cells.shape
-    cells = np.flatnonzero(ok_cells)
-    node_of = np.full(h * w, -1, dtype=np.int64)
-    node_of[cells] = np.arange(cells.size)
-    pad = np.zeros((h + 2, w + 2), dtype=bool)
-    pad[1:-1, 1:-1] = ok_cells
-
-    def shifted(dr: int, dc: int) -> np.ndarray:
-        return pad[1 + dr : h + 1 + dr, 1 + dc : w + 1 + dc]
-
-    valid = []
-    for dr, dc in _FORWARD:
-        ok = shifted(dr, dc) & ok_cells
-        if dr and dc and not corner_cutting:
-            ok &= shifted(dr, 0) & shifted(0, dc)
-        valid.append(ok.reshape(-1)[cells])
-    v = np.stack(valid, axis=1)  # (N, 4): which forward steps exist
-    step = np.array([dr * w + dc for dr, dc in _FORWARD], dtype=np.int64)
-    dst = np.where(v, node_of[np.minimum(cells[:, None] + step[None, :], h * w - 1)], -1)
-    cost = None if cell_cost is None else np.asarray(cell_cost, dtype=np.float64).reshape(-1)[cells]
-    return _assemble(cells, (h, w), dst, cost)
-
-
-def _assemble(
-    cells: np.ndarray, shape: tuple[int, int], dst: np.ndarray, cost: np.ndarray | None
-) -> GridGraph:
-    """GridGraph from the forward neighbour nodes ``dst`` int (N, 4) (-1: no step), in raster order."""
-    v = dst >= 0
-    length = np.array([SQRT2 if dr and dc else 1.0 for dr, dc in _FORWARD])
-    src = np.broadcast_to(np.arange(cells.size)[:, None], v.shape)[v]
-    to = dst[v]
-    weight = np.broadcast_to(length[None, :], v.shape)[v].copy()
-    if cost is not None:
-        weight *= 0.5 * (cost[src] + cost[to])
-    indptr = np.zeros(cells.size + 1, dtype=np.int64)
-    np.cumsum(v.sum(axis=1), out=indptr[1:])
-    csr = _csr(weight, to, indptr, cells.size)
-    return GridGraph(csr, cells, shape, src, to, weight)
 
 
 def _csr(weight: np.ndarray, indices: np.ndarray, indptr: np.ndarray, n: int) -> csr_matrix:
@@ -303,45 +223,20 @@ def nearest_path(
     (path_rc int64 (M, 2) from the source to the target inclusive, index of the target in targets_rc),
     or None when no target is reachable.
     """
-    ok = np.asarray(passable, dtype=bool)
+    ok = np.ascontiguousarray(passable, dtype=bool)
     tgt = np.asarray(targets_rc, dtype=np.int64).reshape(-1, 2)
     s = np.array(source_rc, dtype=np.int64)
     if tgt.size == 0 or not ok[s[0], s[1]]:
         return None
     h, w = ok.shape
-    radius = float(np.min(np.max(np.abs(tgt - s), axis=1))) * 1.5 + 2.0  # chessboard bound on the nearest
-    while True:
-        rad = int(math.ceil(radius))
-        box = (
-            slice(max(s[0] - rad, 0), min(s[0] + rad + 1, h)),
-            slice(max(s[1] - rad, 0), min(s[1] + rad + 1, w)),
-        )
-        whole = box[0].stop - box[0].start == h and box[1].stop - box[1].start == w
-        r0, c0 = box[0].start, box[1].start
-        g = grid_graph(ok[box])
-        bw = g.shape[1]
-        start = int(g.nodes_of(np.array((s[0] - r0) * bw + (s[1] - c0))))
-        dist, pred = dijkstra(
-            g.csr, directed=False, indices=start, limit=np.inf if whole else radius, return_predecessors=True
-        )
-        inside = (tgt[:, 0] >= box[0].start) & (tgt[:, 0] < box[0].stop)
-        inside &= (tgt[:, 1] >= box[1].start) & (tgt[:, 1] < box[1].stop)
-        cand = np.flatnonzero(inside)
-        t_nodes = g.nodes_of((tgt[cand, 0] - r0) * bw + (tgt[cand, 1] - c0))
-        d = np.where(t_nodes >= 0, dist[np.maximum(t_nodes, 0)], np.inf)
-        if d.size and np.isfinite(d.min()):
-            # Every path of length <= radius stays within the box, so the reached minimum is the nearest.
-            best = int(np.argmin(d))
-            flat = g.cells[np.asarray(_trace(pred, int(t_nodes[best]))[::-1], dtype=np.int64)]
-            return np.stack([flat // bw + r0, flat % bw + c0], axis=1), int(cand[best])
-        if whole:
-            return None
-        radius *= _GROWTH
-
-
-def _octile(dr: np.ndarray, dc: np.ndarray) -> np.ndarray:
-    a, b = np.abs(dr), np.abs(dc)
-    return np.maximum(a, b) + (SQRT2 - 1.0) * np.minimum(a, b)
+    inside = (tgt[:, 0] >= 0) & (tgt[:, 0] < h) & (tgt[:, 1] >= 0) & (tgt[:, 1] < w)
+    flat = tgt[:, 0] * w + tgt[:, 1]
+    targets = np.zeros(h * w, dtype=bool)
+    targets[flat[inside]] = True
+    reached, _, path = _grid_search(ok, int(s[0] * w + s[1]), -1, targets)
+    if reached < 0:
+        return None
+    return np.stack([path // w, path % w], axis=1), int(np.flatnonzero(inside & (flat == reached))[0])
 
 
 def shortest_path(
@@ -360,42 +255,109 @@ def shortest_path(
     ndarray of int64, shape (N, 2), or None
         (row, col) from start to goal inclusive.
     """
-    ok = np.asarray(passable, dtype=bool)
+    ok = np.ascontiguousarray(passable, dtype=bool)
     h, w = ok.shape
     (sr, sc), (tr, tc) = (int(v) for v in start_rc), (int(v) for v in goal_rc)
-    if (sr, sc) == (tr, tc):
-        return np.array([[sr, sc]], dtype=np.int64)
-    lower = float(_octile(np.array(tr - sr), np.array(tc - sc)))
-    bound = lower * 1.2 + 4.0
-    while True:
-        # Cells x with octile(s, x) + octile(x, t) <= bound: |x_r - s_r| + |x_r - t_r| <= bound, so the rows
-        # (and columns) lie within (bound - span) / 2 of the start-goal box.
-        mr = int(math.ceil((bound - abs(tr - sr)) / 2.0))
-        mc = int(math.ceil((bound - abs(tc - sc)) / 2.0))
-        box = (
-            slice(max(min(sr, tr) - mr, 0), min(max(sr, tr) + mr + 1, h)),
-            slice(max(min(sc, tc) - mc, 0), min(max(sc, tc) + mc + 1, w)),
-        )
-        r0, c0 = box[0].start, box[1].start
-        rr = np.arange(box[0].start, box[0].stop)[:, None]
-        cc = np.arange(box[1].start, box[1].stop)[None, :]
-        ellipse = _octile(rr - sr, cc - sc) + _octile(rr - tr, cc - tc) <= bound + 1e-9
-        whole = bool(ellipse.all()) and box[0].stop - box[0].start == h and box[1].stop - box[1].start == w
-        g = grid_graph(ok[box] & ellipse)
-        bw = g.shape[1]
-        s_node, t_node = (
-            int(v) for v in g.nodes_of(np.array([(sr - r0) * bw + sc - c0, (tr - r0) * bw + tc - c0]))
-        )
-        dist, pred = dijkstra(
-            g.csr,
-            directed=False,
-            indices=s_node,
-            limit=np.inf if whole else bound + 1e-9,
-            return_predecessors=True,
-        )
-        if np.isfinite(dist[t_node]):
-            flat = g.cells[np.asarray(_trace(pred, t_node)[::-1], dtype=np.int64)]
-            return np.stack([flat // bw + r0, flat % bw + c0], axis=1)
-        if whole:
-            return None
-        bound *= _GROWTH  # no path within the bound: once the ellipse holds the whole grid, no limit
+    reached, _, path = _grid_search(ok, sr * w + sc, tr * w + tc, np.zeros(0, dtype=bool))
+    if reached < 0:
+        return None
+    return np.stack([path // w, path % w], axis=1)
+
+
+@numba.njit(cache=True, nogil=True)
+def _before(f1: float, g1: float, f2: float, g2: float) -> bool:
+    """Heap order: the smaller f first; among equal f the deeper entry (larger g), which an A* with an
+    exact heuristic in open space reaches the goal through without expanding the ties."""
+    return f1 < f2 or (f1 == f2 and g1 > g2)
+
+
+@numba.njit(cache=True, nogil=True)
+def _grid_search(ok, s, goal, targets):  # type: ignore[no-untyped-def]
+    """8-connected search over ``ok`` bool (H, W) without corner cutting (steps 1 and sqrt 2) from flat
+    cell ``s``: A* with the octile heuristic to flat cell ``goal`` (``targets`` unused), or, with
+    ``goal`` < 0, Dijkstra until the first cell of ``targets`` bool (H·W,) is closed. Returns (reached flat
+    cell or -1, its cost, path int64 of flat cells from s). Arrays of the grid's size are allocated but
+    only the cells reached are written (their pages only are touched)."""
+    h, w = ok.shape
+    n = h * w
+    seen = np.zeros(n, dtype=np.uint8)  # 1: queued, 2: closed
+    cost = np.empty(n, dtype=np.float64)
+    pred = np.empty(n, dtype=np.int64)
+    gr, gc = (goal // w, goal % w) if goal >= 0 else (0, 0)
+    cap = 1024
+    keys = np.empty(cap, dtype=np.float64)
+    deep = np.empty(cap, dtype=np.float64)
+    vals = np.empty(cap, dtype=np.int64)
+    cost[s], pred[s], seen[s] = 0.0, -1, 1
+    keys[0], deep[0], vals[0] = 0.0, 0.0, s
+    size = 1
+    reached = -1
+    while size > 0:
+        v, gv = vals[0], deep[0]
+        size -= 1  # pop the root: sift the last entry down from the top
+        key, dk, val = keys[size], deep[size], vals[size]
+        i = 0
+        while True:
+            child = 2 * i + 1
+            if child >= size:
+                break
+            if child + 1 < size and _before(keys[child + 1], deep[child + 1], keys[child], deep[child]):
+                child += 1
+            if not _before(keys[child], deep[child], key, dk):
+                break
+            keys[i], deep[i], vals[i] = keys[child], deep[child], vals[child]
+            i = child
+        if size > 0:
+            keys[i], deep[i], vals[i] = key, dk, val
+        if seen[v] == 2 or gv > cost[v]:
+            continue
+        seen[v] = 2
+        if (goal >= 0 and v == goal) or (goal < 0 and targets[v]):
+            reached = v
+            break
+        r, c = v // w, v % w
+        for k in range(8):
+            rr, cc = r + DR[k], c + DC[k]
+            if rr < 0 or rr >= h or cc < 0 or cc >= w or not ok[rr, cc]:
+                continue
+            diagonal = DR[k] != 0 and DC[k] != 0
+            if diagonal and not (ok[r, cc] and ok[rr, c]):  # no corner cutting
+                continue
+            u = rr * w + cc
+            if seen[u] == 2:
+                continue
+            nc = cost[v] + (SQRT2 if diagonal else 1.0)
+            if seen[u] == 1 and nc >= cost[u]:
+                continue
+            cost[u], pred[u], seen[u] = nc, v, 1
+            f = nc
+            if goal >= 0:
+                a, b = abs(rr - gr), abs(cc - gc)
+                f += max(a, b) + (SQRT2 - 1.0) * min(a, b)
+            if size == cap:  # grow the heap
+                cap *= 2
+                keys = np.concatenate((keys, np.empty(cap - size)))
+                deep = np.concatenate((deep, np.empty(cap - size)))
+                vals = np.concatenate((vals, np.empty(cap - size, dtype=np.int64)))
+            i = size  # push: sift up from the bottom
+            size += 1
+            while i > 0:
+                parent = (i - 1) >> 1
+                if not _before(f, nc, keys[parent], deep[parent]):
+                    break
+                keys[i], deep[i], vals[i] = keys[parent], deep[parent], vals[parent]
+                i = parent
+            keys[i], deep[i], vals[i] = f, nc, u
+    if reached < 0:
+        return -1, np.inf, np.zeros(0, dtype=np.int64)
+    steps = 1
+    v = reached
+    while v != s:
+        v = pred[v]
+        steps += 1
+    path = np.empty(steps, dtype=np.int64)
+    v = reached
+    for i in range(steps - 1, -1, -1):
+        path[i] = v
+        v = pred[v]
+    return reached, cost[reached], path

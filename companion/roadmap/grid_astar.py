@@ -6,11 +6,9 @@ MovingAI benchmark's rule, so the lengths returned here are its optimal lengths.
 ``max(|dr|, |dc|) + (sqrt(2) − 1)·min(|dr|, |dc|)`` is the exact cost on an empty grid, so with obstacles
 it bounds every path's length from below.
 
-The search itself is compiled: :func:`companion.maps.gridpaths.shortest_path` runs scipy's Dijkstra on
-the graph of the no-corner-cutting steps between the free cells of the octile ellipse
-``octile(start, x) + octile(x, goal) <= L``, which holds every path of length <= L; L starts a little
-above the octile distance and doubles until the goal is reached, so the length returned is optimal (the
-path among equally short ones may differ from an A*'s).
+The search itself is compiled: :func:`companion.maps.gridpaths.shortest_path` is an A* in numba with the
+octile heuristic, so the length returned is optimal (the path among equally short ones may differ from
+another A*'s).
 
 The benchmark peer pyastar2d (C++) solves a different problem (diagonal steps cost 1, corners may be
 cut); its wrapper is ``benchmarks/peers.py``, outside the installed package.

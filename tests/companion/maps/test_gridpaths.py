@@ -12,7 +12,6 @@ from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
 from companion.maps.cell_search import neighbours
 from companion.maps.gridpaths import (
-    grid_graph,
     nearest_path,
     shortest_path,
     spanning_paths,
@@ -69,29 +68,23 @@ def random_grid(rng: np.random.Generator, h: int, w: int, p_free: float) -> np.n
     return rng.random((h, w)) < p_free
 
 
-def test_no_corner_cutting_edge_in_the_graph() -> None:
+def test_no_corner_cutting_step() -> None:
     free = grid(".#", "#.")
-    assert grid_graph(free).csr.nnz == 0  # the only diagonal squeezes between two blocked cells
-    assert grid_graph(free, corner_cutting=True).csr.nnz == 1
-    free = grid("..", "..")
-    g = grid_graph(free)
-    assert g.csr.nnz == 6  # 4 sides + 2 diagonals, each once
-    assert sorted(g.weight.tolist()) == pytest.approx([1, 1, 1, 1, SQRT2, SQRT2])
+    cells = np.flatnonzero(free)
+    assert (neighbours(2, cells, False) < 0).all()  # the only diagonal squeezes between two blocked cells
+    assert (neighbours(2, cells, True) >= 0).sum() == 2  # allowed: one step, seen from both ends
+    assert shortest_path(free, (0, 0), (1, 1)) is None
+    assert nearest_path(free, (0, 0), np.array([[1, 1]])) is None
 
 
 @pytest.mark.parametrize("corner_cutting", [False, True])
-def test_graphs_are_the_brute_force_graph(corner_cutting: bool) -> None:
-    """grid_graph (scipy's searches) and cell_search.neighbours (the compiled ones) hold the same steps as
-    the brute-force graph."""
+def test_neighbours_are_the_brute_force_graph(corner_cutting: bool) -> None:
+    """cell_search.neighbours (the compiled searches' steps) holds the brute-force graph's steps."""
     rng = np.random.default_rng(3)
     for _ in range(20):
         free = random_grid(rng, 13, 17, 0.7)
-        cost = rng.random(free.shape) + 0.1
-        dense = grid_graph(free, cell_cost=cost, corner_cutting=corner_cutting)
         cells = np.flatnonzero(free)
-        ref = brute_graph(free, corner_cutting=corner_cutting, cost=cost)[cells][:, cells]
-        sym = dense.csr + dense.csr.T
-        assert abs(sym - ref).max() < 1e-12
+        ref = brute_graph(free, corner_cutting=corner_cutting)[cells][:, cells]
         nbr = neighbours(free.shape[1], cells, corner_cutting)
         steps = {(i, int(j)) for i in range(cells.size) for j in nbr[i] if j >= 0}
         assert steps == set(zip(*(x.tolist() for x in ref.nonzero()), strict=True))
