@@ -90,8 +90,7 @@ def bench_size(size: int, n_maps: int, n_queries: int, repeats: int, seed: int) 
             )
             add("maprm roadmap query", median_ms(partial(mp.query, s, g), repeats))
             add("pyastar2d grid A* (peer)", median_ms(partial(pyastar2d_path, grid.free, s, g), repeats))
-            if size <= 256:  # pure-Python grid A* takes about half a second a query at 1024²
-                add("grid A* (ours)", median_ms(partial(grid_astar, grid.free, s, g), 1))
+            add("grid A* (ours)", median_ms(partial(grid_astar, grid.free, s, g), repeats))
     return {k: float(np.median(v)) for k, v in rows.items()}
 
 
