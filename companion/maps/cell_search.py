@@ -8,7 +8,8 @@ repair (:func:`companion.maps.gridpaths.spanning_paths`) and of the SkelUnet fra
   (1 or sqrt 2) times the mean of its two cells' costs. No step costs less than the cheapest cell, so the
   queue is Dial's: buckets that wide, emptied in any order, never a cell lowering another of its own
   bucket, so the distances are exact at O(1) per step, without a heap;
-* :func:`contacts`: the forward steps between cells reached from different seeds' groups.
+* :func:`contacts`: the forward steps between cells reached from different seeds' groups;
+* :func:`trace`: a search's path back from a node, from its predecessors.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["DR", "DC", "neighbours", "dial", "contacts", "step_half"]
+__all__ = ["DR", "DC", "neighbours", "dial", "contacts", "step_half", "trace"]
 
 # The 8-neighbourhood (row, col offsets): E, SW, S, SE (the forward half in raster order), then their
 # opposites NE, N, NW, W in reverse, so direction k's opposite is 7 - k.
@@ -160,3 +161,19 @@ def contacts(nbr, cost, dist, origin):  # type: ignore[no-untyped-def]
             out_cost[m] = dist[i] + dist[j] + step_half(k) * (cost[i] + cost[j])
             m += 1
     return out_a[:m], out_b[:m], out_cost[:m]
+
+
+@numba.njit(cache=True, nogil=True)
+def trace(pred, node):  # type: ignore[no-untyped-def]
+    """The nodes int64 from ``node`` back to its search's root (inclusive; the root's ``pred`` is -1)."""
+    steps = 1
+    v = node
+    while pred[v] >= 0:
+        v = pred[v]
+        steps += 1
+    out = np.empty(steps, dtype=np.int64)
+    v = node
+    for i in range(steps):
+        out[i] = v
+        v = pred[v]
+    return out

@@ -38,7 +38,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import minimum_spanning_tree
 
-from companion.maps.cell_search import DC, DR, contacts, dial, neighbours
+from companion.maps.cell_search import DC, DR, contacts, dial, neighbours, trace
 
 __all__ = [
     "spanning_paths",
@@ -100,16 +100,6 @@ def _csr_from_edges(rows: np.ndarray, cols: np.ndarray, weight: np.ndarray, n: i
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
     return _csr(weight[order], cols[order], indptr, n)
-
-
-def _trace(pred: np.ndarray, node: int) -> list[int]:
-    """Nodes from ``node`` back to its search's source (inclusive), following the predecessors."""
-    out = [node]
-    while True:
-        q = int(pred[out[-1]])
-        if q < 0:
-            return out
-        out.append(q)
 
 
 def spanning_paths(
@@ -191,8 +181,7 @@ def spanning_paths(
     paths = []
     for k in best.tolist():
         if (int(lo[k]), int(hi[k])) in chosen:
-            node_path = _trace(pred, int(a[k]))[::-1] + _trace(pred, int(b[k]))
-            f = cells[np.asarray(node_path, dtype=np.int64)]
+            f = cells[np.concatenate((trace(pred, a[k])[::-1], trace(pred, b[k])))]
             paths.append(np.stack([f // w, f % w], axis=1))
     return paths
 
@@ -350,14 +339,4 @@ def _grid_search(ok, s, goal, targets):  # type: ignore[no-untyped-def]
             keys[i], deep[i], vals[i] = f, nc, u
     if reached < 0:
         return -1, np.inf, np.zeros(0, dtype=np.int64)
-    steps = 1
-    v = reached
-    while v != s:
-        v = pred[v]
-        steps += 1
-    path = np.empty(steps, dtype=np.int64)
-    v = reached
-    for i in range(steps - 1, -1, -1):
-        path[i] = v
-        v = pred[v]
-    return reached, cost[reached], path
+    return reached, cost[reached], trace(pred, reached)[::-1]

@@ -38,6 +38,7 @@ import numpy as np
 
 from companion.errors import NoPathError
 from companion.maps.arrays import unique_sorted
+from companion.maps.cell_search import trace
 from companion.roadmap.costs import check_clearance_weight, path_cost
 
 __all__ = [
@@ -299,14 +300,4 @@ def _astar(indptr, nbr, wt, xy, s, g):  # type: ignore[no-untyped-def]
                 keys[i], vals[i] = key, u
     if cost[g] == np.inf:
         return np.inf, np.zeros(0, dtype=np.int64)
-    steps = 1
-    v = g
-    while v != s:
-        v = pred[v]
-        steps += 1
-    chain = np.empty(steps, dtype=np.int64)
-    v = g
-    for i in range(steps - 1, -1, -1):
-        chain[i] = v
-        v = pred[v]
-    return cost[g], chain
+    return cost[g], trace(pred, g)[::-1]

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from companion.maps.cell_search import DC, DR, contacts, dial, neighbours, step_half
+from companion.maps.cell_search import DC, DR, contacts, dial, neighbours, step_half, trace
 from companion.maps.gridpaths import first_per_key, tree_pairs
 
 __all__ = ["spanning_paths_labelled"]
@@ -73,20 +73,11 @@ def spanning_paths_labelled(
         if pair not in chosen:
             continue
         chosen.discard(pair)
-        nodes = _back(pred, int(c_a[k]))[::-1] + _back(pred, int(c_b[k]))
+        side_b = trace(pred, c_b[k]) if c_b[k] >= 0 else c_b[:0]
         group_a = int(c_grp_a[k])
         group_b = pair[1] if group_a == pair[0] else pair[0]
-        links.append((cells[np.asarray(nodes, dtype=np.int64)], group_a, group_b))
+        links.append((cells[np.concatenate((trace(pred, c_a[k])[::-1], side_b))], group_a, group_b))
     return links
-
-
-def _back(pred: np.ndarray, node: int) -> list[int]:
-    """Nodes from ``node`` back to the first cell next to its group (``pred`` -1 there; ``node`` -1: none)."""
-    out = []
-    while node >= 0:
-        out.append(node)
-        node = int(pred[node])
-    return out
 
 
 @numba.njit(cache=True, nogil=True)
@@ -112,7 +103,12 @@ def _voronoi_contacts(h, w, cells, labels_flat, group_of_label, prob_flat, floor
     pred = np.full(n, -1, dtype=np.int64)
     origin = np.full(n, -1, dtype=np.int64)
     # Seeds: every passable cell next to a group, at the cost of its cheapest step out of one (only the
-    # neighbours that are not passable cells can be a group's).
+    # neighbours that are not passable cells can be a group's). Every such step is kept: after the search,
+    # a step into a group other than the cell's own is a contact.
+    step_node = np.empty(8 * n, dtype=np.int64)
+    step_group = np.empty(8 * n, dtype=np.int64)
+    step_cost = np.empty(8 * n, dtype=np.float64)
+    n_steps = 0
     by_group = np.zeros(n, dtype=np.bool_)
     for i in range(n):
         r, c = cells[i] // w, cells[i] % w
@@ -126,6 +122,8 @@ def _voronoi_contacts(h, w, cells, labels_flat, group_of_label, prob_flat, floor
                 continue
             by_group[i] = True
             d = step_half(k) * (cost[i] + _cost(np.float64(prob_flat[nb]), floor))
+            step_node[n_steps], step_group[n_steps], step_cost[n_steps] = i, g, d
+            n_steps += 1
             if d < dist[i]:
                 dist[i] = d
                 origin[i] = g
@@ -133,32 +131,12 @@ def _voronoi_contacts(h, w, cells, labels_flat, group_of_label, prob_flat, floor
         return False, pred, pred[:0], pred[:0], pred[:0], pred[:0], cost[:0], pred[:0]
     # Contacts: a forward step between cells reached from different groups, or a step from a reached cell
     # into a group other than its own.
-    out_a, out_b, out_cost = contacts(nbr, cost, dist, origin)
-    m = out_a.size
-    extra = 8 * int(by_group.sum())
-    out_a = np.concatenate((out_a, np.empty(extra, dtype=np.int64)))
-    out_b = np.concatenate((out_b, np.empty(extra, dtype=np.int64)))
-    out_cost = np.concatenate((out_cost, np.empty(extra, dtype=np.float64)))
-    out_g = np.empty(m + extra, dtype=np.int64)
-    for e in range(m):
-        out_g[e] = origin[out_b[e]]
-    for i in range(n):
-        if not by_group[i]:
-            continue
-        o = origin[i]
-        r, c = cells[i] // w, cells[i] % w
-        for k in range(8):
-            rr, cc = r + DR[k], c + DC[k]
-            if nbr[i, k] >= 0 or rr < 0 or rr >= h or cc < 0 or cc >= w:
-                continue
-            nb = rr * w + cc
-            g = group_of_label[labels_flat[nb]]
-            if g < 0 or g == o:
-                continue
-            out_a[m], out_b[m], out_g[m] = i, -1, g
-            out_cost[m] = dist[i] + step_half(k) * (cost[i] + _cost(np.float64(prob_flat[nb]), floor))
-            m += 1
-    out_ga = origin[out_a[:m]]
-    out_gb = out_g[:m]
+    cross_a, cross_b, cross_cost = contacts(nbr, cost, dist, origin)
+    into = np.flatnonzero(step_group[:n_steps] != origin[step_node[:n_steps]])
+    out_a = np.concatenate((cross_a, step_node[into]))
+    out_b = np.concatenate((cross_b, np.full(into.size, -1, dtype=np.int64)))
+    out_cost = np.concatenate((cross_cost, dist[step_node[into]] + step_cost[into]))
+    out_ga = origin[out_a]
+    out_gb = np.concatenate((origin[cross_b], step_group[into]))
     lo, hi = np.minimum(out_ga, out_gb), np.maximum(out_ga, out_gb)
-    return True, pred, out_a[:m], out_b[:m], lo, hi, out_cost[:m], out_ga
+    return True, pred, out_a, out_b, lo, hi, out_cost, out_ga
