@@ -120,8 +120,8 @@ def spanning_paths(
         Source cells (row, col), distinct.
     groups : ndarray of int, shape (K,)
         Group id of each source; sources of one group count as already joined.
-    corner_cutting
-        As for :func:`grid_graph`.
+    corner_cutting : bool
+        Allow a diagonal step between two blocked orthogonal cells (False: the MovingAI rule).
     links : "tree" or "nearest"
         The minimum spanning tree of the contacts, or each group's cheapest contact (one Borůvka round:
         a subset of that tree, which may leave groups apart for a next round).
