@@ -9,7 +9,10 @@ repair (:func:`companion.maps.gridpaths.spanning_paths`) and of the SkelUnet fra
   queue is Dial's: buckets that wide, emptied in any order, never a cell lowering another of its own
   bucket, so the distances are exact at O(1) per step, without a heap;
 * :func:`contacts`: the forward steps between cells reached from different seeds' groups;
-* :func:`trace`: a search's path back from a node, from its predecessors.
+* :func:`trace`: a search's path back from a node, from its predecessors;
+* :func:`heap_push`, :func:`heap_pop`: the binary heap of the A* searches (grid and roadmap), ordered by
+  key, ties to the larger tie value (an A*'s deeper entry, so equal-f ties in open space are not all
+  expanded).
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["DR", "DC", "neighbours", "dial", "contacts", "step_half", "trace"]
+__all__ = ["DR", "DC", "neighbours", "dial", "contacts", "step_half", "trace", "heap_push", "heap_pop"]
 
 # The 8-neighbourhood (row, col offsets): E, SW, S, SE (the forward half in raster order), then their
 # opposites NE, N, NW, W in reverse, so direction k's opposite is 7 - k.
@@ -83,9 +86,7 @@ def dial(nbr, cost, dist, pred, origin, seeds):  # type: ignore[no-untyped-def]
     ``cost`` float64 (N,) > 0 per node. Returns False (and searches nothing) when the costs span too wide a
     range for the ring of buckets."""
     n = nbr.shape[0]
-    if n == 0:
-        return True
-    if seeds.size == 0:
+    if n == 0 or seeds.size == 0:
         return True
     width = cost.min()
     lowest, highest = np.inf, -np.inf
@@ -177,3 +178,44 @@ def trace(pred, node):  # type: ignore[no-untyped-def]
         out[i] = v
         v = pred[v]
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _before(k1: float, t1: float, k2: float, t2: float) -> bool:
+    return k1 < k2 or (k1 == k2 and t1 > t2)
+
+
+@numba.njit(cache=True, nogil=True)
+def heap_push(keys, ties, vals, size, key, tie, val):  # type: ignore[no-untyped-def]
+    """Add (key, tie, val) to the heap of ``size`` entries held in ``keys``, ``ties``, ``vals`` (room for
+    one more); returns the new size."""
+    i = size
+    while i > 0:
+        parent = (i - 1) >> 1
+        if not _before(key, tie, keys[parent], ties[parent]):
+            break
+        keys[i], ties[i], vals[i] = keys[parent], ties[parent], vals[parent]
+        i = parent
+    keys[i], ties[i], vals[i] = key, tie, val
+    return size + 1
+
+
+@numba.njit(cache=True, nogil=True)
+def heap_pop(keys, ties, vals, size):  # type: ignore[no-untyped-def]
+    """Remove the root (read ``keys[0]``, ``ties[0]``, ``vals[0]`` first); returns the new size."""
+    size -= 1
+    key, tie, val = keys[size], ties[size], vals[size]
+    i = 0
+    while True:
+        child = 2 * i + 1
+        if child >= size:
+            break
+        if child + 1 < size and _before(keys[child + 1], ties[child + 1], keys[child], ties[child]):
+            child += 1
+        if not _before(keys[child], ties[child], key, tie):
+            break
+        keys[i], ties[i], vals[i] = keys[child], ties[child], vals[child]
+        i = child
+    if size > 0:
+        keys[i], ties[i], vals[i] = key, tie, val
+    return size

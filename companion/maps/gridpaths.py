@@ -3,8 +3,7 @@
 Repair's grid bridges, a query's grid lead-in to the roadmap and the grid A* baseline all ask the same
 question: the cheapest 8-connected path through passable cells from a set of sources to a set of targets.
 
-* a step to an edge neighbour costs 1, to a corner neighbour sqrt(2) (times the mean of the two cells'
-  costs when cell costs are given);
+* a step to an edge neighbour costs 1, to a corner neighbour sqrt(2);
 * without ``corner_cutting`` (the default, the MovingAI rule) a diagonal step exists only where both
   orthogonal cells it passes between are passable, so the graph itself has no corner-cutting edge.
 
@@ -19,8 +18,8 @@ Functions:
 * :func:`nearest_path`: from one cell to the nearest (by path) of a set of targets: a compiled Dijkstra
   (numba, :func:`_grid_search`) that stops when it closes the first target.
 * :func:`shortest_path`: start to goal, exact (the grid A* baseline): the same compiled search as an A*
-  with the octile heuristic (consistent on this grid, so the length is optimal), ties in the queue going
-  to the deeper entry.
+  with the octile heuristic (consistent on this grid, so the length is optimal), on the heap of
+  :mod:`companion.maps.cell_search` (ties to the deeper entry).
 
 Both touch only the cells they reach (their arrays are the grid's size, but a page is only written when
 the search gets there).
@@ -38,7 +37,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import minimum_spanning_tree
 
-from companion.maps.cell_search import DC, DR, contacts, dial, neighbours, trace
+from companion.maps.cell_search import DC, DR, contacts, dial, heap_pop, heap_push, neighbours, trace
 
 __all__ = [
     "spanning_paths",
@@ -50,7 +49,6 @@ __all__ = [
 ]
 
 SQRT2 = math.sqrt(2.0)
-# Forward half of the 8-neighbourhood in raster order (the graph is undirected): E, SW, S, SE.
 _PY_KRUSKAL_MAX_PAIRS = 256  # up to this many candidate links, the spanning tree in plain Python
 
 
@@ -254,13 +252,6 @@ def shortest_path(
 
 
 @numba.njit(cache=True, nogil=True)
-def _before(f1: float, g1: float, f2: float, g2: float) -> bool:
-    """Heap order: the smaller f first; among equal f the deeper entry (larger g), which an A* with an
-    exact heuristic in open space reaches the goal through without expanding the ties."""
-    return f1 < f2 or (f1 == f2 and g1 > g2)
-
-
-@numba.njit(cache=True, nogil=True)
 def _grid_search(ok, s, goal, targets):  # type: ignore[no-untyped-def]
     """8-connected search over ``ok`` bool (H, W) without corner cutting (steps 1 and sqrt 2) from flat
     cell ``s``: A* with the octile heuristic to flat cell ``goal`` (``targets`` unused), or, with
@@ -283,21 +274,7 @@ def _grid_search(ok, s, goal, targets):  # type: ignore[no-untyped-def]
     reached = -1
     while size > 0:
         v, gv = vals[0], deep[0]
-        size -= 1  # pop the root: sift the last entry down from the top
-        key, dk, val = keys[size], deep[size], vals[size]
-        i = 0
-        while True:
-            child = 2 * i + 1
-            if child >= size:
-                break
-            if child + 1 < size and _before(keys[child + 1], deep[child + 1], keys[child], deep[child]):
-                child += 1
-            if not _before(keys[child], deep[child], key, dk):
-                break
-            keys[i], deep[i], vals[i] = keys[child], deep[child], vals[child]
-            i = child
-        if size > 0:
-            keys[i], deep[i], vals[i] = key, dk, val
+        size = heap_pop(keys, deep, vals, size)
         if seen[v] == 2 or gv > cost[v]:
             continue
         seen[v] = 2
@@ -328,15 +305,7 @@ def _grid_search(ok, s, goal, targets):  # type: ignore[no-untyped-def]
                 keys = np.concatenate((keys, np.empty(cap - size)))
                 deep = np.concatenate((deep, np.empty(cap - size)))
                 vals = np.concatenate((vals, np.empty(cap - size, dtype=np.int64)))
-            i = size  # push: sift up from the bottom
-            size += 1
-            while i > 0:
-                parent = (i - 1) >> 1
-                if not _before(f, nc, keys[parent], deep[parent]):
-                    break
-                keys[i], deep[i], vals[i] = keys[parent], deep[parent], vals[parent]
-                i = parent
-            keys[i], deep[i], vals[i] = f, nc, u
+            size = heap_push(keys, deep, vals, size, f, nc, u)
     if reached < 0:
         return -1, np.inf, np.zeros(0, dtype=np.int64)
     return reached, cost[reached], trace(pred, reached)[::-1]

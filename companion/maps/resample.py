@@ -89,7 +89,7 @@ def resample(grid: OccupancyGrid, resolution_m: float) -> OccupancyGrid:
     outside = r_out[:, None] | c_out[None, :]
     blocked_count = _box_counts(blocked, r0, r1, c0, c1)
     free_dst = (blocked_count == 0) & ~outside
-    if known_obstacle is blocked:
+    if grid.unknown is None:  # every blocked cell is a known obstacle: the same count
         obstacle_dst = blocked_count > 0
     else:
         obstacle_dst = _box_counts(known_obstacle, r0, r1, c0, c1) > 0

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["segments_collide", "segment_collides", "segments_min", "touched_cells", "touched_cells_flat"]
+__all__ = ["segments_collide", "segments_min", "touched_cells", "touched_cells_flat"]
 
 
 def _to_doubled(points: np.ndarray) -> np.ndarray:
@@ -171,13 +171,6 @@ def segments_collide(blocked: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.
     """
     a, b = _endpoints(p0, p1)
     return _collide(np.asarray(blocked, dtype=bool), a, b)
-
-
-def segment_collides(blocked: np.ndarray, p0: tuple[float, float], p1: tuple[float, float]) -> bool:
-    """Single-segment form of :func:`segments_collide` (a query's start/goal join)."""
-    a = np.array([[round(2 * p0[0]), round(2 * p0[1])]], dtype=np.int64)
-    b = np.array([[round(2 * p1[0]), round(2 * p1[1])]], dtype=np.int64)
-    return bool(_collide(np.asarray(blocked, dtype=bool), a, b)[0])
 
 
 def segments_min(field: np.ndarray, p0: np.ndarray, p1: np.ndarray, *, outside: float = 0.0) -> np.ndarray:

@@ -28,11 +28,11 @@ from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.roadmap.collision import segments_collide
 from companion.roadmap.components import component_ids
 from companion.roadmap.costs import edge_clearance_px
+from companion.roadmap.search import RoadmapSearch, astar_lists
 
 if TYPE_CHECKING:
     import networkx as nx
     from shapely.geometry import Polygon
-from companion.roadmap.search import RoadmapSearch, astar_lists
 
 __all__ = ["Roadmap", "RoadmapPath", "knn_edges", "check_query", "DEFAULT_K"]
 

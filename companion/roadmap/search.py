@@ -38,7 +38,7 @@ import numpy as np
 
 from companion.errors import NoPathError
 from companion.maps.arrays import unique_sorted
-from companion.maps.cell_search import trace
+from companion.maps.cell_search import heap_pop, heap_push, trace
 from companion.roadmap.costs import check_clearance_weight, path_cost
 
 __all__ = [
@@ -57,8 +57,8 @@ def astar_lists(
 ) -> tuple[list[int], float] | None:
     """Pure-Python A* from vertex ``s`` to ``g`` over CSR lists (arc targets ``nbr``, weights ``wt``, inf:
     no arc) with the Euclidean heuristic on ``xy`` (V, 2), admissible and consistent when every arc weighs
-    at least its Euclidean length. Returns (vertex chain, cost), None when ``g`` is unreached. Plain lists:
-    the fastest to walk from Python, faster than the compiled search on small graphs."""
+    at least its Euclidean length. Returns (vertex chain, cost), None when ``g`` is unreached. The
+    reference the compiled search (:func:`_astar`) is tested against, and the benchmark's "before" row."""
     if s == g:
         return [s], 0.0
     # The heuristic for every vertex at once: one vectorized call beats a hypot per push.
@@ -245,37 +245,23 @@ class RoadmapSearch:
 @numba.njit(cache=True, nogil=True)
 def _astar(indptr, nbr, wt, xy, s, g):  # type: ignore[no-untyped-def]
     """Compiled A* from ``s`` to ``g`` over CSR arcs (targets ``nbr``, weights ``wt``, inf: no arc) with
-    the Euclidean heuristic on ``xy`` (V, 2); stops when ``g`` is closed. A binary heap with lazy deletion:
-    a vertex enters once per arc that lowers it (the heuristic is consistent, so a closed vertex is never
-    lowered again). Returns (cost, chain int64 from s to g); cost inf and an empty chain when ``g`` is
-    unreached."""
+    the Euclidean heuristic on ``xy`` (V, 2); stops when ``g`` is closed. The heap of
+    :mod:`companion.maps.cell_search` with lazy deletion: a vertex enters once per arc that lowers it (the
+    heuristic is consistent, so a closed vertex is never lowered again). Returns (cost, chain int64 from
+    s to g); cost inf and an empty chain when ``g`` is unreached."""
     n = indptr.size - 1
     cost = np.full(n, np.inf)
     pred = np.full(n, -1, dtype=np.int64)
     closed = np.zeros(n, dtype=np.bool_)
     gx, gy = xy[g, 0], xy[g, 1]
     keys = np.empty(nbr.size + 1, dtype=np.float64)
+    ties = np.empty(nbr.size + 1, dtype=np.float64)
     vals = np.empty(nbr.size + 1, dtype=np.int64)
     cost[s] = 0.0
-    keys[0], vals[0] = math.hypot(xy[s, 0] - gx, xy[s, 1] - gy), s
-    size = 1
+    size = heap_push(keys, ties, vals, 0, math.hypot(xy[s, 0] - gx, xy[s, 1] - gy), 0.0, s)
     while size > 0:
         v = vals[0]
-        size -= 1  # pop the root: sift the last entry down from the top
-        key, val = keys[size], vals[size]
-        i = 0
-        while True:
-            child = 2 * i + 1
-            if child >= size:
-                break
-            if child + 1 < size and keys[child + 1] < keys[child]:
-                child += 1
-            if keys[child] >= key:
-                break
-            keys[i], vals[i] = keys[child], vals[child]
-            i = child
-        if size > 0:
-            keys[i], vals[i] = key, val
+        size = heap_pop(keys, ties, vals, size)
         if closed[v]:
             continue
         if v == g:
@@ -288,16 +274,7 @@ def _astar(indptr, nbr, wt, xy, s, g):  # type: ignore[no-untyped-def]
             if nc < cost[u] and not closed[u]:
                 cost[u] = nc
                 pred[u] = v
-                key = nc + math.hypot(xy[u, 0] - gx, xy[u, 1] - gy)
-                i = size  # push: sift up from the bottom
-                size += 1
-                while i > 0:
-                    parent = (i - 1) >> 1
-                    if keys[parent] <= key:
-                        break
-                    keys[i], vals[i] = keys[parent], vals[parent]
-                    i = parent
-                keys[i], vals[i] = key, u
+                size = heap_push(keys, ties, vals, size, nc + math.hypot(xy[u, 0] - gx, xy[u, 1] - gy), nc, u)
     if cost[g] == np.inf:
         return np.inf, np.zeros(0, dtype=np.int64)
     return cost[g], trace(pred, g)[::-1]

@@ -55,7 +55,7 @@ def join_fragments(
     n_r, r_lab = cv2.connectedComponents(free.view(np.uint8), connectivity=8)
     r_flat = r_lab.reshape(-1)
     s_flat = skel.reshape(-1)
-    s_lab, comp_region, per_region, sizes = _pieces(skel, r_flat, n_r)
+    s_lab, comp_region, per_region, sizes, cells = _pieces(skel, r_flat, n_r)
     empty = np.flatnonzero(per_region[1:] == 0) + 1
     if empty.size:
         from scipy import ndimage
@@ -76,7 +76,6 @@ def join_fragments(
     speck = (sizes < min_fragment_px) & multi
     speck[largest[comp_region[1:]]] = False
     speck[0] = False
-    cells = np.flatnonzero(s_flat)
     dropped = speck[s_lab.reshape(-1)[cells]]
     s_flat[cells[dropped]] = False
     alive = multi & ~speck  # the labels of the pieces still to join (a joined set keeps one label)
@@ -196,9 +195,9 @@ def _around_minor_pieces(
 
 def _pieces(
     skel: np.ndarray, r_flat: np.ndarray, n_r: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The skeleton's 8-connected pieces: (labels (H, W), free region of each label, pieces per region,
-    cells per label)."""
+    cells per label, the skeleton's flat cells)."""
     import cv2
 
     n_s, s_lab = cv2.connectedComponents(skel.view(np.uint8), connectivity=8)
@@ -207,7 +206,7 @@ def _pieces(
     comp_region = np.zeros(n_s, dtype=np.int64)
     comp_region[piece] = r_flat[cells]
     sizes = np.bincount(piece, minlength=n_s)
-    return s_lab, comp_region, np.bincount(comp_region[1:], minlength=n_r), sizes
+    return s_lab, comp_region, np.bincount(comp_region[1:], minlength=n_r), sizes, cells
 
 
 def _band(

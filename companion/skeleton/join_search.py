@@ -25,7 +25,6 @@ from companion.maps.gridpaths import first_per_key, tree_pairs
 __all__ = ["spanning_paths_labelled"]
 
 
-
 def spanning_paths_labelled(
     shape: tuple[int, int],
     cells: np.ndarray,
@@ -52,7 +51,7 @@ def spanning_paths_labelled(
     n_g = int(group_of_label.max(initial=-1)) + 1
     if n_g < 2 or cells.size == 0:
         return []
-    ok, pred, c_a, c_b, c_lo, c_hi, c_cost, c_grp_a = _voronoi_contacts(
+    ok, pred, c_a, c_b, c_ga, c_gb, c_cost = _voronoi_contacts(
         h,
         w,
         cells,
@@ -65,6 +64,7 @@ def spanning_paths_labelled(
         raise ValueError(f"floor {floor} is too small next to the costliest cell (1 + floor)")
     if c_cost.size == 0:
         return []
+    c_lo, c_hi = np.minimum(c_ga, c_gb), np.maximum(c_ga, c_gb)
     first = first_per_key(c_lo * n_g + c_hi, c_cost)
     chosen = tree_pairs(c_lo[first], c_hi[first], c_cost[first], n_g)
     links = []
@@ -74,9 +74,7 @@ def spanning_paths_labelled(
             continue
         chosen.discard(pair)
         side_b = trace(pred, c_b[k]) if c_b[k] >= 0 else c_b[:0]
-        group_a = int(c_grp_a[k])
-        group_b = pair[1] if group_a == pair[0] else pair[0]
-        links.append((cells[np.concatenate((trace(pred, c_a[k])[::-1], side_b))], group_a, group_b))
+        links.append((cells[np.concatenate((trace(pred, c_a[k])[::-1], side_b))], int(c_ga[k]), int(c_gb[k])))
     return links
 
 
@@ -92,8 +90,8 @@ def _voronoi_contacts(h, w, cells, labels_flat, group_of_label, prob_flat, floor
 
     Returns whether the search ran (the costs' range fits :func:`dial`'s buckets), ``pred`` int64 (N,)
     (the previous passable node on the cheapest path from the cell's group, -1 where the path enters from
-    the group) and the contacts: node on the side of group a, node on the
-    side of group b (-1 where b's cell itself is touched), (lo, hi) groups, cost, group a."""
+    the group) and the contacts: the node on the side of group a, the node on the side of group b (-1
+    where b's own cell is touched), groups a and b, cost."""
     n = cells.size
     nbr = neighbours(w, cells, True)
     cost = np.empty(n, dtype=np.float64)
@@ -128,7 +126,7 @@ def _voronoi_contacts(h, w, cells, labels_flat, group_of_label, prob_flat, floor
                 dist[i] = d
                 origin[i] = g
     if not dial(nbr, cost, dist, pred, origin, np.flatnonzero(by_group)):
-        return False, pred, pred[:0], pred[:0], pred[:0], pred[:0], cost[:0], pred[:0]
+        return False, pred, pred[:0], pred[:0], pred[:0], pred[:0], cost[:0]
     # Contacts: a forward step between cells reached from different groups, or a step from a reached cell
     # into a group other than its own.
     cross_a, cross_b, cross_cost = contacts(nbr, cost, dist, origin)
@@ -136,7 +134,5 @@ def _voronoi_contacts(h, w, cells, labels_flat, group_of_label, prob_flat, floor
     out_a = np.concatenate((cross_a, step_node[into]))
     out_b = np.concatenate((cross_b, np.full(into.size, -1, dtype=np.int64)))
     out_cost = np.concatenate((cross_cost, dist[step_node[into]] + step_cost[into]))
-    out_ga = origin[out_a]
     out_gb = np.concatenate((origin[cross_b], step_group[into]))
-    lo, hi = np.minimum(out_ga, out_gb), np.maximum(out_ga, out_gb)
-    return True, pred, out_a, out_b, lo, hi, out_cost, out_ga
+    return True, pred, out_a, out_b, origin[out_a], out_gb, out_cost

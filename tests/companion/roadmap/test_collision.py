@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from companion.roadmap.collision import segment_collides, segments_collide, touched_cells
+from companion.roadmap.collision import segments_collide, touched_cells
 from tests.companion.roadmap.supercover import supercover, walk_collides
 
 
@@ -23,11 +23,10 @@ def test_hand_computed_cells():
 def test_corner_touch_is_a_collision():
     blocked = np.zeros((3, 3), dtype=bool)
     blocked[0, 1] = True  # the diagonal (0,0)→(1,1) passes the corner this cell shares
-    assert segment_collides(blocked, (0, 0), (1, 1))
     assert segments_collide(blocked, np.array([[0, 0]]), np.array([[1, 1]]))[0]
     # A horizontal segment along row 1 only touches row 1 (its edges with row 0 are half a cell away).
-    assert not segment_collides(blocked, (0, 1), (2, 1))
-    assert segment_collides(blocked, (0, 0), (2, 0))
+    assert not segments_collide(blocked, np.array([[0, 1]]), np.array([[2, 1]]))[0]
+    assert segments_collide(blocked, np.array([[0, 0]]), np.array([[2, 0]]))[0]
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -44,10 +43,10 @@ def test_kernel_matches_supercover_walk_on_random_segments(seed):
     p1 = np.clip(p1, 0, min(h, w) - 1)
     fast = segments_collide(blocked, p0, p1)
     ref = np.array([walk_collides(blocked, tuple(a), tuple(b)) for a, b in zip(p0, p1, strict=True)])
-    scalar = np.array([segment_collides(blocked, tuple(a), tuple(b)) for a, b in zip(p0, p1, strict=True)])
+    one_by_one = np.array([segments_collide(blocked, a, b)[0] for a, b in zip(p0, p1, strict=True)])
     assert 0.2 < fast.mean() < 0.95  # both outcomes well represented
     np.testing.assert_array_equal(fast, ref)
-    np.testing.assert_array_equal(scalar, ref)
+    np.testing.assert_array_equal(one_by_one, ref)
 
 
 def test_touched_cells_equal_supercover_sets():

@@ -102,13 +102,13 @@ def test_the_cheap_detour_and_a_tree_over_three_groups() -> None:
         spanning_paths_labelled((h, w), cells, labels, group_of_label, prob, 0.0)
 
 
-@pytest.mark.parametrize("seed", range(12))
+@pytest.mark.parametrize("seed", range(24))
 def test_random_grids_get_the_minimum_spanning_forest(seed: int) -> None:
     """On random grids (walls, scattered groups, probabilities with exact 0s and 1s) the links form a
     minimum spanning forest of the groups' shortest-path graph: as many links, the same total cost, each
     link a valid 8-connected path through passable cells costing what its tree edge does."""
     rng = np.random.default_rng(seed)
-    h, w = int(rng.integers(6, 30)), int(rng.integers(6, 30))
+    h, w = int(rng.integers(6, 40)), int(rng.integers(6, 40))
     n_labels = int(rng.integers(3, 9))
     labels = np.zeros(h * w, dtype=np.int32)
     seeds = rng.choice(h * w, size=3 * n_labels, replace=False)
