@@ -4,6 +4,7 @@ repair (:func:`companion.maps.gridpaths.spanning_paths`) and of the SkelUnet fra
 
 * :func:`neighbours`: each cell's 8 neighbours among the cells, found in one raster-order sweep (no array
   of the grid's size, so a search touches only arrays the size of the cell list);
+* :func:`components`: the connected components of the cells (by their neighbour table);
 * :func:`dial`: a multi-source search from seeded cells. A step between 8-neighbours costs its length
   (1 or sqrt 2) times the mean of its two cells' costs. No step costs less than the cheapest cell, so the
   queue is Dial's: buckets that wide, emptied in any order, never a cell lowering another of its own
@@ -22,7 +23,18 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["DR", "DC", "neighbours", "dial", "contacts", "step_half", "trace", "heap_push", "heap_pop"]
+__all__ = [
+    "DR",
+    "DC",
+    "neighbours",
+    "components",
+    "dial",
+    "contacts",
+    "step_half",
+    "trace",
+    "heap_push",
+    "heap_pop",
+]
 
 # The 8-neighbourhood (row, col offsets): E, SW, S, SE (the forward half in raster order), then their
 # opposites NE, N, NW, W in reverse, so direction k's opposite is 7 - k.
@@ -77,6 +89,34 @@ def neighbours(w, cells, corner_cutting):  # type: ignore[no-untyped-def]
             if east < 0 or north < 0:
                 nbr[i, 6] = -1
     return nbr
+
+
+@numba.njit(cache=True, nogil=True)
+def components(nbr):  # type: ignore[no-untyped-def]
+    """Component int64 (N,) of each node of the neighbour table ``nbr`` (int32 (N, 8), -1: none),
+    numbered 0, 1, ... in the order of their first node (a depth-first sweep; a union-find over the
+    forward steps measured slower)."""
+    n = nbr.shape[0]
+    comp = np.full(n, -1, dtype=np.int64)
+    stack = np.empty(n, dtype=np.int64)
+    n_comp = 0
+    for start in range(n):
+        if comp[start] >= 0:
+            continue
+        comp[start] = n_comp
+        stack[0] = start
+        top = 1
+        while top > 0:
+            top -= 1
+            i = stack[top]
+            for k in range(8):
+                j = nbr[i, k]
+                if j >= 0 and comp[j] < 0:
+                    comp[j] = n_comp
+                    stack[top] = j
+                    top += 1
+        n_comp += 1
+    return comp
 
 
 @numba.njit(cache=True, nogil=True)

@@ -6,14 +6,25 @@ minimum spanning tree of cheapest paths through the model's probabilities
 search from all pieces over the candidate cells between them, the cheapest contact between every two
 pieces whose fronts meet, their minimum spanning tree). The candidate cells are few: first the
 cells the model finds at all likely, then those near the loose ends where a gap opens towards a minor
-piece, then boxes around the minor pieces grown until their region is joined. Its work is proportional
-to the map only through a few labelling and threshold passes.
+piece, then around the minor pieces, the radius grown until their region is joined. The bookkeeping
+between the searches (loose ends, the candidate cells, merging the pieces a link joins) is compiled too
+(:mod:`companion.skeleton.join_cells`) and touches only the skeleton's cells and their neighbourhoods:
+the work is proportional to the map only through two labelling passes and one threshold.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from companion.skeleton.join_cells import (
+    add_links,
+    cells_labelled,
+    loose_ends,
+    near_any,
+    near_cells,
+    near_passable,
+    passable,
+)
 from companion.skeleton.join_search import spanning_paths_labelled
 
 __all__ = ["join_fragments"]
@@ -88,8 +99,9 @@ def join_fragments(
     # gap opens between two ends), then around the minor pieces, the radius doubled until the region is
     # joined: each pass only for the regions still in pieces.
     prob_flat = prob.reshape(-1)
-    likely = np.flatnonzero(prob_flat >= likely_prob)
     free_flat = free.reshape(-1)
+    likely = np.flatnonzero(prob_flat >= likely_prob)
+    likely = likely[free_flat[likely] & ~s_flat[likely]]  # the skeleton only grows: passable ones only
     s_lab_flat = s_lab.reshape(-1)
     s_lab_flat[cells[dropped]] = 0  # dropped specks are passable cells now
     cells = cells[~dropped]  # the skeleton's cells, kept up to date (no labelling pass after the first)
@@ -99,90 +111,43 @@ def join_fragments(
     passes += [("region", _SEARCH_RADIUS_PX << k) for k in range(max(h, w).bit_length() + 1)]
     for stage, radius in passes:
         split = pieces > 1
-        whole = False
         active = np.flatnonzero(alive & split[comp_region])  # the labels of the pieces to join
         if stage == "likely":
-            domain = likely
+            domain = passable(likely, free_flat, s_flat, r_flat, split)
         elif stage == "band":
-            domain = _band(skel, cells, s_lab_flat, comp_region, active, likely, radius)
-        else:
-            around, whole = _around_minor_pieces((h, w), cells, s_lab_flat, comp_region, active, radius)
-            domain = np.flatnonzero(around)
-        domain = domain[free_flat[domain] & ~s_flat[domain]]
-        domain = domain[split[r_flat[domain]]]
+            domain = _band((h, w), s_flat, cells, s_lab_flat, comp_region, active, likely, radius)
+            domain = passable(domain, free_flat, s_flat, r_flat, split)
+        elif radius <= _DILATE_MAX_PX:  # the cells within radius of the minor pieces themselves
+            minor = _minor_cells(s_lab_flat, cells, comp_region, active)
+            domain = near_passable(minor, h, w, radius, free_flat, s_flat, r_flat, split)
+        else:  # wider: the minor pieces' boxes grown by the radius
+            minor = _minor_cells(s_lab_flat, cells, comp_region, active)
+            domain = np.flatnonzero(_around((h, w), minor, s_lab_flat, radius))
+            domain = passable(domain, free_flat, s_flat, r_flat, split)
         group_of_label = np.full(len(comp_region), -1, dtype=np.int64)
         group_of_label[active] = np.arange(active.size)
         links = spanning_paths_labelled((h, w), domain, s_lab_flat, group_of_label, prob_flat, _COST_FLOOR)
-        if links:
-            cells = _add_links(links, active, s_flat, s_lab_flat, cells, alive, (h, w))
+        if links.count:
+            paths = (links.cells, links.offsets, links.group_a, links.group_b)
+            cells = add_links(*paths, active, s_flat, s_lab_flat, cells, alive, h, w)
             pieces = np.bincount(comp_region[alive], minlength=n_r)
-        if pieces.max(initial=0) <= 1 or (stage == "region" and whole):
+        if pieces.max(initial=0) <= 1 or (stage == "region" and radius >= max(h, w)):  # the whole grid
             break
     return skel
 
 
-def _add_links(
-    links: list[tuple[np.ndarray, int, int]],
-    active: np.ndarray,
-    s_flat: np.ndarray,
-    s_lab_flat: np.ndarray,
-    cells: np.ndarray,
-    alive: np.ndarray,
-    shape: tuple[int, int],
+def _around(
+    shape: tuple[int, int], minor_cells: np.ndarray, s_lab_flat: np.ndarray, radius: int
 ) -> np.ndarray:
-    """Add the links' cells to the skeleton and merge the pieces they join, in place: each joined set of
-    pieces keeps one label (the others' cells are relabelled, ``alive`` cleared for them); pieces that a
-    link's cell touches (8-neighbours) join too. Returns the skeleton's cells with the links' appended."""
-    from scipy.cluster.hierarchy import DisjointSet
-
-    h, w = shape
-    joined = DisjointSet(active.tolist())
-    added = []
-    for path, a, b in links:
-        s_flat[path] = True
-        s_lab_flat[path] = active[a]
-        joined.merge(int(active[a]), int(active[b]))
-        added.append(path)
-    new = np.concatenate(added)
-    rows, cols = new // w, new % w
-    own = s_lab_flat[new]
-    for dr, dc in ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)):
-        ok = np.flatnonzero((rows + dr >= 0) & (rows + dr < h) & (cols + dc >= 0) & (cols + dc < w))
-        nb = s_lab_flat[new[ok] + (dr * w + dc)]
-        touch = (nb != own[ok]) & alive[nb]
-        for x, y in zip(own[ok][touch].tolist(), nb[touch].tolist(), strict=True):
-            joined.merge(x, y)
-    root_of = np.arange(len(alive), dtype=s_lab_flat.dtype)
-    root_of[active] = [joined[int(x)] for x in active.tolist()]
-    cells = np.concatenate([cells, new])
-    s_lab_flat[cells] = root_of[s_lab_flat[cells]]
-    alive[active] = root_of[active] == active
-    return cells
-
-
-def _around_minor_pieces(
-    shape: tuple[int, int],
-    cells: np.ndarray,
-    s_lab_flat: np.ndarray,
-    comp_region: np.ndarray,
-    active: np.ndarray,
-    radius: int,
-) -> tuple[np.ndarray, bool]:
-    """Mask bool (H, W) of the cells within ``radius`` (chessboard; beyond ``_DILATE_MAX_PX`` the pieces'
-    bounding boxes grown by it) of every one of the ``active`` pieces (labels) but its region's largest
-    (the others only have to reach it), and whether it is the whole grid. ``cells``: the skeleton's."""
+    """Mask bool (H, W) of the minor pieces' bounding boxes grown by ``radius`` (the whole grid once the
+    radius spans it); ``minor_cells``: their flat cells."""
     h, w = shape
     if radius >= max(h, w):
-        return np.ones((h, w), dtype=bool), True
-    is_minor = np.zeros(len(comp_region), dtype=bool)
-    is_minor[_minor_labels(s_lab_flat, cells, comp_region, active)] = True
-    minor_cells = cells[is_minor[s_lab_flat[cells]]]
-    if radius <= _DILATE_MAX_PX:  # the cells within radius of the minor pieces themselves
-        return _near(minor_cells, shape, radius), False
+        return np.ones(shape, dtype=bool)
     mask = np.zeros(shape, dtype=bool)
     if minor_cells.size == 0:
-        return mask, False
-    piece = s_lab_flat[minor_cells]  # wider: their bounding boxes grown by radius
+        return mask
+    piece = s_lab_flat[minor_cells]
     order = np.argsort(piece, kind="stable")
     piece, rows, cols = piece[order], minor_cells[order] // w, minor_cells[order] % w
     starts = np.flatnonzero(np.r_[True, piece[1:] != piece[:-1]])
@@ -190,7 +155,7 @@ def _around_minor_pieces(
     c_lo, c_hi = np.minimum.reduceat(cols, starts), np.maximum.reduceat(cols, starts)
     for r0, r1, c0, c1 in zip(r_lo.tolist(), r_hi.tolist(), c_lo.tolist(), c_hi.tolist(), strict=True):
         mask[max(r0 - radius, 0) : r1 + radius + 1, max(c0 - radius, 0) : c1 + radius + 1] = True
-    return mask, False
+    return mask
 
 
 def _pieces(
@@ -210,7 +175,8 @@ def _pieces(
 
 
 def _band(
-    skel: np.ndarray,
+    shape: tuple[int, int],
+    s_flat: np.ndarray,
     cells: np.ndarray,
     s_lab_flat: np.ndarray,
     comp_region: np.ndarray,
@@ -220,16 +186,26 @@ def _band(
 ) -> np.ndarray:
     """Flat cells (sorted, unique) within ``reach`` (chessboard) of the loose ends where a gap may open
     towards a minor piece (a split region's pieces but its largest): the ends of the active pieces
-    within 2 × reach + 1 of a minor piece, plus the ``likely`` cells."""
+    within 2 × reach + 1 of a minor piece, plus the ``likely`` cells (sorted)."""
+    h, w = shape
     is_active = np.zeros(len(comp_region), dtype=bool)
     is_active[active] = True
-    ends = _loose_ends(skel, cells[is_active[s_lab_flat[cells]]])
+    ends = loose_ends(s_flat, cells_labelled(cells, s_lab_flat, is_active), h, w)
+    ends = ends[near_any(ends, _minor_cells(s_lab_flat, cells, comp_region, active), h, w, 2 * reach + 1)]
+    marked = np.zeros(h * w, dtype=bool)
+    marked[likely] = True
+    extra = near_cells(ends, marked, h, w, reach)  # the band's cells that are not likely ones
+    return np.sort(np.concatenate((likely, extra)))
+
+
+def _minor_cells(
+    s_lab_flat: np.ndarray, cells: np.ndarray, comp_region: np.ndarray, active: np.ndarray
+) -> np.ndarray:
+    """The cells (flat) of the ``active`` pieces that are not their region's largest (ties: the higher
+    label); ``cells``: the skeleton's."""
     is_minor = np.zeros(len(comp_region), dtype=bool)
     is_minor[_minor_labels(s_lab_flat, cells, comp_region, active)] = True
-    near_minor = _near(cells[is_minor[s_lab_flat[cells]]], skel.shape, 2 * reach + 1)
-    band = _near(ends[near_minor.reshape(-1)[ends]], skel.shape, reach)
-    band.reshape(-1)[likely] = True
-    return np.flatnonzero(band)
+    return cells_labelled(cells, s_lab_flat, is_minor)
 
 
 def _minor_labels(
@@ -243,36 +219,3 @@ def _minor_labels(
     by_size = active[np.argsort(sizes[active], kind="stable")]
     biggest[comp_region[by_size]] = by_size  # the last write per region is its largest piece
     return active[biggest[region] != active]
-
-
-def _loose_ends(skel: np.ndarray, cells: np.ndarray) -> np.ndarray:
-    """The flat ``cells`` (skeleton cells) with at most one 8-neighbour in the skeleton."""
-    h, w = skel.shape
-    rows, cols = cells // w, cells % w
-    pad = np.zeros((h + 2, w + 2), dtype=np.uint8)
-    pad[1:-1, 1:-1] = skel
-    count = np.zeros(cells.size, dtype=np.int64)
-    for dr in (-1, 0, 1):
-        for dc in (-1, 0, 1):
-            if dr or dc:
-                count += pad[rows + 1 + dr, cols + 1 + dc]
-    return cells[count <= 1]
-
-
-def _near(cells: np.ndarray, shape: tuple[int, int], reach: int) -> np.ndarray:
-    """Mask bool (H, W) of the cells within ``reach`` (chessboard) of the flat cells ``cells`` (the
-    dilation runs on their bounding box grown by ``reach`` only)."""
-    import cv2
-
-    h, w = shape
-    out = np.zeros(shape, dtype=bool)
-    if cells.size == 0:
-        return out
-    rows, cols = cells // w, cells % w
-    r0, r1 = max(int(rows.min()) - reach, 0), min(int(rows.max()) + reach + 1, h)
-    c0, c1 = max(int(cols.min()) - reach, 0), min(int(cols.max()) + reach + 1, w)
-    mask = np.zeros((r1 - r0, c1 - c0), dtype=np.uint8)
-    mask[rows - r0, cols - c0] = 1
-    side = 2 * reach + 1
-    out[r0:r1, c0:c1] = cv2.dilate(mask, np.ones((side, side), np.uint8), borderValue=0).view(bool)
-    return out

@@ -16,13 +16,40 @@ returns the same links.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numba
 import numpy as np
 
-from companion.maps.cell_search import DC, DR, contacts, dial, neighbours, step_half, trace
-from companion.maps.gridpaths import first_per_key, tree_pairs
+from companion.maps.cell_search import DC, DR, components, contacts, dial, neighbours, step_half, trace
 
-__all__ = ["spanning_paths_labelled"]
+__all__ = ["Links", "spanning_paths_labelled"]
+
+
+@dataclass(frozen=True)
+class Links:
+    """Paths that join groups: path ``k`` is ``cells[offsets[k]:offsets[k + 1]]`` (int64 flat cells, from
+    next to group ``group_a[k]`` to next to group ``group_b[k]``)."""
+
+    cells: np.ndarray
+    offsets: np.ndarray
+    group_a: np.ndarray
+    group_b: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return int(self.group_a.size)
+
+    def paths(self) -> list[tuple[np.ndarray, int, int]]:
+        """(path, group a, group b) per link."""
+        o = self.offsets.tolist()
+        return [
+            (self.cells[o[k] : o[k + 1]], int(a), int(b))
+            for k, (a, b) in enumerate(zip(self.group_a.tolist(), self.group_b.tolist(), strict=True))
+        ]
+
+
+_NO_LINKS = Links(np.zeros(0, np.int64), np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64))
 
 
 def spanning_paths_labelled(
@@ -32,7 +59,7 @@ def spanning_paths_labelled(
     group_of_label: np.ndarray,
     prob_flat: np.ndarray,
     floor: float,
-) -> list[tuple[np.ndarray, int, int]]:
+) -> Links:
     """Cheapest 8-connected paths (corner cutting allowed) that join labelled groups of cells into trees.
 
     ``labels_flat`` int32 (h·w,) labels every cell of the grid, ``group_of_label`` int (L,) maps a label to
@@ -40,9 +67,9 @@ def spanning_paths_labelled(
     cells a path may run through (none of them in a group). ``prob_flat`` float32 (h·w,): a cell costs
     ``1 - clip(p, 0, 1) + floor``, read for the passable cells and the group cells next to them.
 
-    Returns one (path, group a, group b) per edge of the minimum spanning forest of the groups' cheapest
-    contacts: the path's passable cells, int64 flat, from next to group a to next to group b. Groups that
-    no path joins stay apart.
+    Returns one link per edge of the minimum spanning forest of the groups' cheapest contacts (ties to
+    the smaller pair of groups), in the order of their pairs: the path's passable cells, from next to
+    group a to next to group b. Groups that no path joins stay apart.
     """
     if not floor > 0.0:
         raise ValueError(f"floor must be > 0 (the cheapest step), got {floor}")
@@ -50,7 +77,7 @@ def spanning_paths_labelled(
     cells = np.ascontiguousarray(cells, dtype=np.int64)
     n_g = int(group_of_label.max(initial=-1)) + 1
     if n_g < 2 or cells.size == 0:
-        return []
+        return _NO_LINKS
     ok, pred, c_a, c_b, c_ga, c_gb, c_cost = _voronoi_contacts(
         h,
         w,
@@ -63,19 +90,66 @@ def spanning_paths_labelled(
     if not ok:
         raise ValueError(f"floor {floor} is too small next to the costliest cell (1 + floor)")
     if c_cost.size == 0:
-        return []
-    c_lo, c_hi = np.minimum(c_ga, c_gb), np.maximum(c_ga, c_gb)
-    first = first_per_key(c_lo * n_g + c_hi, c_cost)
-    chosen = tree_pairs(c_lo[first], c_hi[first], c_cost[first], n_g)
-    links = []
-    for k in first.tolist():
-        pair = (int(c_lo[k]), int(c_hi[k]))
-        if pair not in chosen:
-            continue
-        chosen.discard(pair)
-        side_b = trace(pred, c_b[k]) if c_b[k] >= 0 else c_b[:0]
-        links.append((cells[np.concatenate((trace(pred, c_a[k])[::-1], side_b))], int(c_ga[k]), int(c_gb[k])))
-    return links
+        return _NO_LINKS
+    return Links(*_tree_links(n_g, pred, cells, c_a, c_b, c_ga, c_gb, c_cost))
+
+
+@numba.njit(cache=True, nogil=True)
+def _root(parent, x):  # type: ignore[no-untyped-def]
+    while parent[x] != x:
+        parent[x] = parent[parent[x]]
+        x = parent[x]
+    return x
+
+
+@numba.njit(cache=True, nogil=True)
+def _tree_links(n_g, pred, cells, c_a, c_b, c_ga, c_gb, c_cost):  # type: ignore[no-untyped-def]
+    """The contacts' minimum spanning forest (Kruskal; each pair's cheapest contact, the first among
+    equals; ties by (cost, smaller group, larger group)), traced back: (cells, offsets, group a, group
+    b) of the links in the order of their pairs."""
+    lo = np.minimum(c_ga, c_gb)
+    key = lo * n_g + np.maximum(c_ga, c_gb)
+    order = np.argsort(c_cost, kind="mergesort")
+    order = order[np.argsort(key[order], kind="mergesort")]
+    first = np.empty(order.size, dtype=np.int64)
+    n_f = 0
+    for t in range(order.size):
+        if t == 0 or key[order[t]] != key[order[t - 1]]:
+            first[n_f] = order[t]
+            n_f += 1
+    first = first[:n_f]  # by pair, so a stable sort by cost orders them by (cost, lo, hi)
+    parent = np.arange(n_g)
+    chosen = np.zeros(n_f, dtype=np.bool_)
+    for t in np.argsort(c_cost[first], kind="mergesort"):
+        k = first[t]
+        a, b = _root(parent, lo[k]), _root(parent, key[k] - lo[k] * n_g)
+        if a != b:
+            parent[a] = b
+            chosen[t] = True
+    picked = first[chosen]
+    offsets = np.zeros(picked.size + 1, dtype=np.int64)
+    for t in range(picked.size):
+        k = picked[t]
+        steps = 0
+        for v in (c_a[k], c_b[k]):
+            while v >= 0:
+                steps += 1
+                v = pred[v]
+        offsets[t + 1] = offsets[t] + steps
+    out = np.empty(offsets[-1], dtype=np.int64)
+    for t in range(picked.size):
+        k = picked[t]
+        side_a = trace(pred, c_a[k])
+        at = offsets[t]
+        for i in range(side_a.size):  # from the root of a's side to the contact
+            out[at + i] = cells[side_a[side_a.size - 1 - i]]
+        at += side_a.size
+        v = c_b[k]
+        while v >= 0:  # then back from the contact to b's side's root
+            out[at] = cells[v]
+            at += 1
+            v = pred[v]
+    return out, offsets, c_ga[picked], c_gb[picked]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -125,7 +199,20 @@ def _voronoi_contacts(h, w, cells, labels_flat, group_of_label, prob_flat, floor
             if d < dist[i]:
                 dist[i] = d
                 origin[i] = g
-    if not dial(nbr, cost, dist, pred, origin, np.flatnonzero(by_group)):
+    # Only components of the passable cells next to two groups or more can join any: the others are not
+    # searched (their seeds' fronts would meet no other group's).
+    comp = components(nbr)
+    first_group = np.full(n, -1, dtype=np.int64)
+    joins = np.zeros(n, dtype=np.bool_)
+    for t in range(n_steps):
+        c, g = comp[step_node[t]], step_group[t]
+        if first_group[c] < 0:
+            first_group[c] = g
+        elif first_group[c] != g:
+            joins[c] = True
+    seeds = np.flatnonzero(by_group)
+    seeds = seeds[joins[comp[seeds]]]
+    if not dial(nbr, cost, dist, pred, origin, seeds):
         return False, pred, pred[:0], pred[:0], pred[:0], pred[:0], cost[:0]
     # Contacts: a forward step between cells reached from different groups, or a step from a reached cell
     # into a group other than its own.

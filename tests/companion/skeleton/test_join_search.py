@@ -85,7 +85,7 @@ def test_the_cheap_detour_and_a_tree_over_three_groups() -> None:
     prob = np.full(h * w, FLOOR, dtype=np.float32)  # cost 1
     prob[[1, 2]] = 0.99  # (0, 1), (0, 2): the cheap way from group 1 to group 2
 
-    links = spanning_paths_labelled((h, w), cells, labels, group_of_label, prob, FLOOR)
+    links = spanning_paths_labelled((h, w), cells, labels, group_of_label, prob, FLOOR).paths()
     assert len(links) == 2  # a tree over three groups
     assert {tuple(sorted((a, b))) for _, a, b in links} == {(0, 1), (1, 2)}
     for path, a, b in links:
@@ -95,9 +95,9 @@ def test_the_cheap_detour_and_a_tree_over_three_groups() -> None:
         if {a, b} == {0, 1}:
             assert set((path // w).tolist()) == {0}  # the cheap row-0 detour, not the straight row 1
     # No passable cell, or fewer than two groups: nothing to join; a floor of 0 is refused.
-    assert spanning_paths_labelled((h, w), cells[:0], labels, group_of_label, prob, FLOOR) == []
+    assert spanning_paths_labelled((h, w), cells[:0], labels, group_of_label, prob, FLOOR).count == 0
     one = np.array([-1, 0, -1, -1, -1])
-    assert spanning_paths_labelled((h, w), cells, labels, one, prob, FLOOR) == []
+    assert spanning_paths_labelled((h, w), cells, labels, one, prob, FLOOR).count == 0
     with pytest.raises(ValueError, match="floor"):
         spanning_paths_labelled((h, w), cells, labels, group_of_label, prob, 0.0)
 
@@ -126,7 +126,7 @@ def test_random_grids_get_the_minimum_spanning_forest(seed: int) -> None:
     prob[rng.random(h * w) < 0.05] = 1.0
     cost = _cost(prob)
 
-    links = spanning_paths_labelled((h, w), cells, labels, group_of_label, prob, FLOOR)
+    links = spanning_paths_labelled((h, w), cells, labels, group_of_label, prob, FLOOR).paths()
     want_cost, want_edges = _brute_tree_cost(h, w, cells, labels, group_of_label, cost)
     assert len(links) == want_edges
     allowed = set(cells.tolist())

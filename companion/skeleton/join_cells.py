@@ -1,0 +1,233 @@
+"""The fragment join's bookkeeping over skeleton cells, compiled (numba): adding links and merging the
+pieces they join (:func:`add_links`), the pieces' loose ends (:func:`loose_ends`), the cells of chosen
+pieces (:func:`cells_labelled`), and the candidate cells of a search (:func:`near_any`,
+:func:`near_cells`, :func:`near_passable`, :func:`passable`). Each touches the cells it is given and
+their neighbourhoods, not the whole map: at 1024² they replace numpy passes and dilations over the grid.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = ["add_links", "cells_labelled", "loose_ends", "near_any", "near_cells", "near_passable", "passable"]
+
+
+@numba.njit(cache=True, nogil=True)
+def _find(parent, x):  # type: ignore[no-untyped-def]
+    while parent[x] != x:
+        parent[x] = parent[parent[x]]
+        x = parent[x]
+    return x
+
+
+@numba.njit(cache=True, nogil=True)
+def _merge(parent, size, x, y):  # type: ignore[no-untyped-def]
+    """Union by size; between equal sizes the set whose root comes first stays the root."""
+    a, b = _find(parent, x), _find(parent, y)
+    if a == b:
+        return
+    if size[a] < size[b] or (size[a] == size[b] and b < a):
+        a, b = b, a
+    parent[b] = a
+    size[a] += size[b]
+
+
+@numba.njit(cache=True, nogil=True)
+def add_links(path_cells, offsets, group_a, group_b, active, s_flat, s_lab_flat, cells, alive, h, w):  # type: ignore[no-untyped-def]
+    """Add the links' cells to the skeleton and merge the pieces they join, in place.
+
+    Link ``k`` (cells ``path_cells[offsets[k]:offsets[k + 1]]``) joins the pieces labelled
+    ``active[group_a[k]]`` and ``active[group_b[k]]``; its cells take the first's label. A piece that a
+    link's cell touches (8-neighbours, ``alive``) joins too. Each joined set keeps one label (the root of
+    a union by size, ties to the piece first in ``active``): its other pieces' cells are relabelled in
+    ``s_lab_flat`` and their ``alive`` cleared. ``s_flat`` bool (h·w,): the skeleton; ``cells`` int64: its
+    cells before. Returns its cells after (the links' appended)."""
+    n_a = active.size
+    pos = np.full(alive.size, -1, dtype=np.int64)
+    for j in range(n_a):
+        pos[active[j]] = j
+    parent = np.arange(n_a)
+    size = np.ones(n_a, dtype=np.int64)
+    for k in range(group_a.size):
+        label = active[group_a[k]]
+        for i in range(offsets[k], offsets[k + 1]):
+            s_flat[path_cells[i]] = True
+            s_lab_flat[path_cells[i]] = label
+        _merge(parent, size, group_a[k], group_b[k])
+    m = path_cells.size
+    own = np.empty(m, dtype=np.int64)
+    for i in range(m):
+        own[i] = s_lab_flat[path_cells[i]]
+    for dr in (-1, 0, 1):  # the touched pieces, in the order of the offsets
+        for dc in (-1, 0, 1):
+            if dr == 0 and dc == 0:
+                continue
+            for i in range(m):
+                r, c = path_cells[i] // w + dr, path_cells[i] % w + dc
+                if r < 0 or r >= h or c < 0 or c >= w:
+                    continue
+                nb = s_lab_flat[r * w + c]
+                if nb != own[i] and alive[nb]:
+                    _merge(parent, size, pos[own[i]], pos[nb])
+    root_of = np.arange(alive.size)
+    for j in range(n_a):
+        root_of[active[j]] = active[_find(parent, j)]
+    out = np.concatenate((cells, path_cells))
+    for f in out:
+        s_lab_flat[f] = root_of[s_lab_flat[f]]
+    for j in range(n_a):
+        alive[active[j]] = root_of[active[j]] == active[j]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def loose_ends(s_flat, cells, h, w):  # type: ignore[no-untyped-def]
+    """The ``cells`` (flat, skeleton cells) with at most one 8-neighbour in the skeleton ``s_flat``."""
+    out = np.empty(cells.size, dtype=np.int64)
+    n = 0
+    for f in cells:
+        r, c = f // w, f % w
+        count = 0
+        for rr in range(max(r - 1, 0), min(r + 2, h)):
+            for cc in range(max(c - 1, 0), min(c + 2, w)):
+                if s_flat[rr * w + cc]:
+                    count += 1
+        if count <= 2:  # itself and at most one neighbour
+            out[n] = f
+            n += 1
+    return out[:n]
+
+
+@numba.njit(cache=True, nogil=True)
+def near_any(points, targets, h, w, reach):  # type: ignore[no-untyped-def]
+    """Bool per flat cell of ``points``: is one of the flat ``targets`` within ``reach`` (chessboard)? The
+    targets are binned in blocks of reach + 1 cells, so a point looks at the targets of 3 × 3 blocks."""
+    side = reach + 1
+    n_br, n_bc = (h + side - 1) // side, (w + side - 1) // side
+    start = np.zeros(n_br * n_bc + 1, dtype=np.int64)
+    for f in targets:
+        start[(f // w) // side * n_bc + (f % w) // side + 1] += 1
+    for b in range(n_br * n_bc):
+        start[b + 1] += start[b]
+    fill = start[:-1].copy()
+    binned = np.empty(targets.size, dtype=np.int64)
+    for f in targets:
+        b = (f // w) // side * n_bc + (f % w) // side
+        binned[fill[b]] = f
+        fill[b] += 1
+    out = np.zeros(points.size, dtype=np.bool_)
+    for i in range(points.size):
+        r, c = points[i] // w, points[i] % w
+        for br in range(max(r - reach, 0) // side, min(r + reach, h - 1) // side + 1):
+            for bc in range(max(c - reach, 0) // side, min(c + reach, w - 1) // side + 1):
+                b = br * n_bc + bc
+                for t in range(start[b], start[b + 1]):
+                    if abs(binned[t] // w - r) <= reach and abs(binned[t] % w - c) <= reach:
+                        out[i] = True
+                        break
+                if out[i]:
+                    break
+            if out[i]:
+                break
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def near_cells(cells, mask_flat, h, w, reach):  # type: ignore[no-untyped-def]
+    """Mark in ``mask_flat`` (bool (h·w,), in place) every cell within ``reach`` (chessboard) of one of the
+    flat ``cells``; returns the cells newly marked (flat, in no order)."""
+    out = np.empty(0, dtype=np.int64)
+    n = 0
+    for f in cells:
+        r, c = f // w, f % w
+        r0, r1, c0, c1 = max(r - reach, 0), min(r + reach + 1, h), max(c - reach, 0), min(c + reach + 1, w)
+        need = n + (r1 - r0) * (c1 - c0)
+        if need > out.size:
+            grown = np.empty(max(2 * out.size, need, 1024), dtype=np.int64)
+            grown[:n] = out[:n]
+            out = grown
+        for rr in range(r0, r1):
+            for cc in range(c0, c1):
+                g = rr * w + cc
+                if not mask_flat[g]:
+                    mask_flat[g] = True
+                    out[n] = g
+                    n += 1
+    return out[:n]
+
+
+@numba.njit(cache=True, nogil=True)
+def near_passable(cells, h, w, reach, free_flat, s_flat, r_flat, split):  # type: ignore[no-untyped-def]
+    """The passable cells (as :func:`passable`) within ``reach`` (chessboard) of the flat ``cells``, sorted:
+    a dilation by rows (the cells' row spans merged) then by columns (a sweep counting, per column, the
+    spans of the rows within reach), so the work is the spans and the dilated rows, not a window per
+    cell."""
+    if cells.size == 0:
+        return np.empty(0, dtype=np.int64)
+    order = np.sort(cells)
+    lo = np.empty(order.size, dtype=np.int64)  # merged spans [lo, hi] of each row, rows ascending
+    hi = np.empty(order.size, dtype=np.int64)
+    row = np.empty(order.size, dtype=np.int64)
+    n = 0
+    for f in order:
+        r, c = f // w, f % w
+        a, b = max(c - reach, 0), min(c + reach, w - 1)
+        if n > 0 and row[n - 1] == r and a <= hi[n - 1] + 1:
+            hi[n - 1] = max(hi[n - 1], b)
+        else:
+            row[n], lo[n], hi[n] = r, a, b
+            n += 1
+    c_lo, c_hi = lo[:n].min(), hi[:n].max()
+    count = np.zeros(w, dtype=np.int64)
+    out = np.empty(1024, dtype=np.int64)
+    m = 0
+    enter = leave = 0  # next span to count in, next to count out
+    live = 0
+    for r in range(max(row[0] - reach, 0), min(row[n - 1] + reach, h - 1) + 1):
+        while enter < n and row[enter] <= r + reach:
+            for c in range(lo[enter], hi[enter] + 1):
+                count[c] += 1
+            live += 1
+            enter += 1
+        while leave < n and row[leave] < r - reach:
+            for c in range(lo[leave], hi[leave] + 1):
+                count[c] -= 1
+            live -= 1
+            leave += 1
+        if live == 0:
+            continue
+        if m + (c_hi - c_lo + 1) > out.size:
+            grown = np.empty(2 * out.size + c_hi - c_lo + 1, dtype=np.int64)
+            grown[:m] = out[:m]
+            out = grown
+        for c in range(c_lo, c_hi + 1):
+            f = r * w + c
+            if count[c] > 0 and free_flat[f] and not s_flat[f] and split[r_flat[f]]:
+                out[m] = f
+                m += 1
+    return out[:m]
+
+
+@numba.njit(cache=True, nogil=True)
+def passable(cells, free_flat, s_flat, r_flat, split):  # type: ignore[no-untyped-def]
+    """The ``cells`` (flat) a join may run through: free, not skeleton, in a region still ``split``."""
+    out = np.empty(cells.size, dtype=np.int64)
+    n = 0
+    for f in cells:
+        if free_flat[f] and not s_flat[f] and split[r_flat[f]]:
+            out[n] = f
+            n += 1
+    return out[:n]
+
+
+@numba.njit(cache=True, nogil=True)
+def cells_labelled(cells, s_lab_flat, flag):  # type: ignore[no-untyped-def]
+    """The flat ``cells`` whose label in ``s_lab_flat`` has ``flag`` (bool per label) set, in order."""
+    out = np.empty(cells.size, dtype=np.int64)
+    n = 0
+    for f in cells:
+        if flag[s_lab_flat[f]]:
+            out[n] = f
+            n += 1
+    return out[:n]
