@@ -14,7 +14,10 @@ Prints Markdown tables of medians with ratios to peers measured in the same run:
 * grid A* (``grid_astar``) against pyastar2d (C++) and the pure-Python A* this project used before, on
   dungeons of 64², 256² and 1024².
 
-    python benchmarks/bench_scale.py [--quick] [--repeats N] [--only build|join|astar] [--out table.md]
+    python benchmarks/bench_scale.py [--quick] [--repeats N] [--threads N] [--only build|join|astar] [--out F]
+
+``--threads`` sets onnxruntime's intra-op threads for the SkelUnet network and OpenCV's threads (labelling,
+distance transforms); scikit-image and the rest of the builds run on one thread either way.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import sys
 from functools import partial
 from pathlib import Path
 
+import cv2
 import numpy as np
 from peers import pyastar2d_path  # benchmarks/peers.py, beside this script
 from skimage.morphology import skeletonize
@@ -37,7 +41,7 @@ from companion.maps.indoor import generate_indoor_map
 from companion.maps.io import load_map
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.roadmap.grid_astar import grid_astar
-from companion.roadmap.planners import make_planner
+from companion.roadmap.planners import PlannerOptions, make_planner
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 STAGES = ("skeleton", "graph", "repair")
@@ -81,12 +85,12 @@ def shared_maps() -> dict[str, OccupancyGrid]:
     return out
 
 
-def bench_build(grid: OccupancyGrid, repeats: int) -> dict[str, float]:
+def bench_build(grid: OccupancyGrid, repeats: int, threads: int) -> dict[str, float]:
     row: dict[str, float] = {}
     free = grid.free.copy()
     row["skimage zhang (peer)"] = median_ms(lambda: skeletonize(free, method="zhang"), repeats, warmup=1)
     for method, tag in (("skelunet", "oss"), ("zhang-suen", "zs")):
-        planner = make_planner(method)
+        planner = make_planner(method, PlannerOptions(skelunet_threads=threads))
         planner.prepare(grid)  # warm-up: model load, caches
         runs = [planner.prepare(grid) for _ in range(repeats)]
         for stage in STAGES:
@@ -101,12 +105,12 @@ def tiled_dungeons(tiles: int, seed: int) -> OccupancyGrid:
     return OccupancyGrid.from_obstacles(np.concatenate(rows, axis=0))
 
 
-def bench_join(repeats: int, seed: int) -> dict[str, float]:
+def bench_join(repeats: int, seed: int, threads: int) -> dict[str, float]:
     from companion.skeleton.join import join_fragments
     from companion.skeleton.skelunet import SkelUnetSkeletonizer
 
     grid = tiled_dungeons(16, seed)
-    sk = SkelUnetSkeletonizer()
+    sk = SkelUnetSkeletonizer(threads=threads)
     free = grid.free
     prob = sk.probability(free)
     skel = (prob >= sk.threshold) & free
@@ -199,8 +203,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=3, help="timed runs per build and join (median)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--only", choices=("build", "join", "astar"), help="run one section")
+    ap.add_argument(
+        "--threads", type=int, default=1, help="onnxruntime's and OpenCV's threads (default 1; the rest: one)"
+    )
     ap.add_argument("--out", type=Path)
     args = ap.parse_args(argv)
+    if args.threads < 1:
+        ap.error("--threads must be at least 1")
+    cv2.setNumThreads(args.threads)
     reps = 1 if args.quick else args.repeats
     out = []
     if args.only in (None, "build"):
@@ -215,13 +225,13 @@ def main(argv: list[str] | None = None) -> int:
         builds = {}
         for name, g in grids.items():
             print(f"build {name} {g.shape}", file=sys.stderr, flush=True)
-            builds[name] = bench_build(g, reps)
+            builds[name] = bench_build(g, reps, args.threads)
         out.append(table("roadmap build (median ms)", builds, "skimage zhang (peer)"))
     if args.only in (None, "join"):
         out.append(
             table(
                 "join vs network (median ms)",
-                {"tiled 16×16 dungeons": bench_join(reps, args.seed)},
+                {"tiled 16×16 dungeons": bench_join(reps, args.seed, args.threads)},
                 "network forward (1024²)",
             )
         )
@@ -233,7 +243,9 @@ def main(argv: list[str] | None = None) -> int:
         )
         res = {f"{s}²": bench_astar(s, q, r, args.seed) for s, (q, r) in plan.items()}
         out.append(table("grid A* query (median ms)", res, "pyastar2d (peer)"))
-    text = "Ratios in parentheses: to the peer row, measured in the same run.\n\n" + "\n\n".join(out)
+    head = f"Ratios in parentheses: to the peer row, measured in the same run; {args.threads} thread(s) for "
+    head += "onnxruntime and OpenCV.\n\n"
+    text = head + "\n\n".join(out)
     print(text)
     if args.out:
         args.out.write_text(text + "\n")

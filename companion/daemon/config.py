@@ -18,6 +18,7 @@ from companion.mavlink.mission_client import MissionProtocolTiming
 from companion.mavlink.mission_items import END_ACTIONS
 from companion.roadmap.cspace import DEFAULT_VEHICLE_CONFIG, vehicle_half_span_m
 from companion.roadmap.planners import METHODS
+from companion.skeleton.inference import DEFAULT_DEVICE, DEVICES
 
 __all__ = [
     "CompanionConfig",
@@ -59,6 +60,8 @@ class PlannerConfig:
 
     method: str = "skelunet"
     model: Path | None = None  # skelunet: another exported SkelUnet .onnx
+    device: str = "auto"  # skelunet: where the network runs (auto: CUDA if onnxruntime has it, else the CPU)
+    threads: int = 1  # skelunet: onnxruntime's CPU threads for the network
     k: int = 6
     repair: bool = True
     seed: int = 0
@@ -77,6 +80,12 @@ class PlannerConfig:
             raise ValueError(f"model is for method skelunet, not {self.method!r}")
         if self.k < 1:
             raise ValueError(f"k must be at least 1, got {self.k}")
+        if self.device not in DEVICES:
+            raise ValueError(f"device must be one of {', '.join(DEVICES)}, got {self.device!r}")
+        if self.device != DEFAULT_DEVICE and self.method != "skelunet":
+            raise ValueError(f"device is for method skelunet, not {self.method!r}")
+        if isinstance(self.threads, bool) or not isinstance(self.threads, int) or self.threads < 1:
+            raise ValueError(f"threads must be a whole number >= 1, got {self.threads!r}")
         if not (math.isfinite(self.clearance_weight) and self.clearance_weight >= 0.0):
             raise ValueError(f"clearance_weight must be finite and >= 0, got {self.clearance_weight!r}")
         for name in ("robot_radius_m", "tracking_margin_m"):

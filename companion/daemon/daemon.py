@@ -70,6 +70,8 @@ def prepare_planner(cfg: CompanionConfig) -> tuple[OccupancyGrid, Planner, dict[
         repair=p.repair,
         seed=p.seed,
         skelunet_model=p.model,
+        skelunet_device=p.device,
+        skelunet_threads=p.threads,
         robot_radius_m=p.radius_m(),
         clearance_weight=p.clearance_weight,
     )

@@ -78,6 +78,14 @@ class PlannerOptions:
             "choices": DEVICES,
         },
     )
+    skelunet_threads: int = field(
+        default=1,
+        metadata={
+            "help": "skelunet: onnxruntime's CPU threads for the network (two take ~0.6x its time on a "
+            "1024² map; the rest of the build runs on one)",
+            "flag": "--threads",
+        },
+    )
     robot_radius_m: float = field(
         default=0.0,
         metadata={
@@ -104,6 +112,10 @@ class PlannerOptions:
             raise InputError(f"maprm samples must be at least 1, got {self.maprm_samples}")
         if self.smooth_clearance_px is not None and self.smooth_clearance_px < 0:
             raise InputError(f"smoothing clearance must be >= 0, got {self.smooth_clearance_px}")
+        if isinstance(self.skelunet_threads, bool) or not isinstance(self.skelunet_threads, int):
+            raise InputError(f"threads must be a whole number, got {self.skelunet_threads!r}")
+        if self.skelunet_threads < 1:
+            raise InputError(f"threads must be at least 1, got {self.skelunet_threads}")
         if self.skelunet_device not in DEVICES:
             raise InputError(f"device must be one of {', '.join(DEVICES)}, got {self.skelunet_device!r}")
         if self.skelunet_model is not None:
@@ -234,7 +246,9 @@ class SkelUnetPlanner(_RoadmapPlanner):
 
     def _build(self, grid: OccupancyGrid) -> Roadmap:
         o = self.options
-        skeletonizer = SkelUnetSkeletonizer(o.skelunet_model, device=o.skelunet_device)
+        skeletonizer = SkelUnetSkeletonizer(
+            o.skelunet_model, device=o.skelunet_device, threads=o.skelunet_threads
+        )
         return build_roadmap(grid, skeletonizer, k=o.k, repair=o.repair)
 
 

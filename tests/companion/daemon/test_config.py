@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from companion.daemon.config import DEFAULT_CONFIG, load_config
+from companion.daemon.daemon import prepare_planner
 from companion.errors import InputError
 
 
@@ -26,6 +27,16 @@ def test_bundled_config_loads() -> None:
     assert cfg.zenoh.listen == ("tcp/127.0.0.1:7447",)
 
 
+def test_planner_device_and_threads_reach_the_planner(tmp_path: Path) -> None:
+    text = '[map]\nfile = "map.png"\n[placement]\nhome_px = [8, 108]\n'
+    text += '[planner]\ndevice = "cpu"\nthreads = 2\n'
+    cfg = load_config(_write(tmp_path, text))
+    assert (cfg.planner.device, cfg.planner.threads) == ("cpu", 2)
+    _, planner, _ = prepare_planner(cfg)
+    assert (planner.options.skelunet_device, planner.options.skelunet_threads) == ("cpu", 2)
+    assert planner.roadmap is not None and len(planner.roadmap.vertices_rc) > 0
+
+
 def test_relative_paths_are_from_the_file(tmp_path: Path) -> None:
     cfg = load_config(_write(tmp_path, '[map]\nfile = "map.png"\n[placement]\nhome_px = [8, 108]\n'))
     assert cfg.map.file == tmp_path / "map.png"
@@ -42,6 +53,10 @@ def test_relative_paths_are_from_the_file(tmp_path: Path) -> None:
         ('[map]\nfile = "map.png"\n[placement]\nhome_px = [1, 1]\n[mavlink]\nurl = "udp:nowhere"\n',
          "bad MAVLink URL"),
         ('[map]\nfile = "map.png"\n[placement]\nhome_px = [1, 1]\n[planner]\nmethod = "rrt"\n', "method"),
+        ('[map]\nfile = "map.png"\n[placement]\nhome_px = [1, 1]\n[planner]\nthreads = 0\n', "threads"),
+        ('[map]\nfile = "map.png"\n[placement]\nhome_px = [1, 1]\n[planner]\ndevice = "gpu"\n', "device"),
+        ('[map]\nfile = "map.png"\n[placement]\nhome_px = [1, 1]\n[planner]\nmethod = "astar"\n'
+         'device = "cpu"\n', "device is for method skelunet"),
         ('[map]\nfile = "missing.png"\n[placement]\nhome_px = [1, 1]\n', "map file not found"),
         ('[map]\nfile = "map.png"\n[placement]\nhome_px = [1, 1]\nanchor_geo = [1, 2]\n', "exactly one"),
         ("[map]\nfile = \"map.png\"\n[placement]\nhome_px = [1, 1]\n[mission]\ngoal_px = [1, 2, 3]\n",

@@ -70,6 +70,18 @@ def test_planner_options_device():
     assert planner.options.skelunet_device == "cpu"
 
 
+def test_planner_options_threads_reach_the_session():
+    assert PlannerOptions().skelunet_threads == 1
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(InputError, match="threads must be"):
+            PlannerOptions(skelunet_threads=bad)
+    runner = load_runner(DEFAULT_MODEL_PATH, device="cpu", threads=2)
+    assert runner.session.get_session_options().intra_op_num_threads == 2
+    free = generate_dungeons(1, seed=12)[0][0] == 0
+    one = SkelUnetSkeletonizer(device="cpu", threads=1).skeletonize(free)
+    assert np.array_equal(SkelUnetSkeletonizer(device="cpu", threads=2).skeletonize(free), one)
+
+
 @pytest.fixture()
 def room_png(tmp_path):
     room = np.ones((32, 48), np.uint8)
@@ -91,6 +103,13 @@ def _plan(room_png, capsys, *extra):
 def test_plan_device_cpu_runs(room_png, capsys):
     code, out, _ = _plan(room_png, capsys, "--method", "skelunet", "--device", "cpu")
     assert code == 0 and '"status": "ok"' in out
+
+
+def test_plan_threads_flag(room_png, capsys):
+    code, out, _ = _plan(room_png, capsys, "--method", "skelunet", "--threads", "2")
+    assert code == 0 and '"status": "ok"' in out
+    code, _, err = _plan(room_png, capsys, "--method", "skelunet", "--threads", "0")
+    assert code == 2 and "threads must be at least 1" in err and "Traceback" not in err
 
 
 @needs_no_cuda
