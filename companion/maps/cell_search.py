@@ -11,6 +11,8 @@ repair (:func:`companion.maps.gridpaths.spanning_paths`) and of the SkelUnet fra
   bucket, so the distances are exact at O(1) per step, without a heap;
 * :func:`contacts`: the forward steps between cells reached from different seeds' groups;
 * :func:`trace`: a search's path back from a node, from its predecessors;
+* :func:`root`: a union-find's root (path halving); :func:`spanning_forest`: Kruskal's minimum spanning
+  forest of a list of weighted pairs (the links of the join and of ``gridpaths.spanning_paths``);
 * :func:`heap_push`, :func:`heap_pop`: the binary heap of the A* searches (grid and roadmap), ordered by
   key, ties to the larger tie value (an A*'s deeper entry, so equal-f ties in open space are not all
   expanded).
@@ -32,6 +34,8 @@ __all__ = [
     "contacts",
     "step_half",
     "trace",
+    "root",
+    "spanning_forest",
     "heap_push",
     "heap_pop",
 ]
@@ -218,6 +222,32 @@ def trace(pred, node):  # type: ignore[no-untyped-def]
         out[i] = v
         v = pred[v]
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def root(parent, x):  # type: ignore[no-untyped-def]
+    """The root of ``x`` in the union-find forest ``parent`` (int (N,)), halving the path on the way."""
+    while parent[x] != x:
+        parent[x] = parent[parent[x]]
+        x = parent[x]
+    return x
+
+
+@numba.njit(cache=True, nogil=True)
+def spanning_forest(lo, hi, cost, n):  # type: ignore[no-untyped-def]
+    """Bool (M,): the pairs ``(lo[k], hi[k])`` (nodes < ``n``) of a minimum spanning forest by ``cost``
+    (Kruskal), equal costs taken in the order of (lo, hi)."""
+    order = np.argsort(hi, kind="mergesort")
+    order = order[np.argsort(lo[order], kind="mergesort")]
+    order = order[np.argsort(cost[order], kind="mergesort")]
+    parent = np.arange(n)
+    chosen = np.zeros(lo.size, dtype=np.bool_)
+    for k in order:
+        a, b = root(parent, lo[k]), root(parent, hi[k])
+        if a != b:
+            parent[a] = b
+            chosen[k] = True
+    return chosen
 
 
 @numba.njit(cache=True, nogil=True)

@@ -34,70 +34,28 @@ from typing import Literal
 
 import numba
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import minimum_spanning_tree
 
-from companion.maps.cell_search import DC, DR, contacts, dial, heap_pop, heap_push, neighbours, trace
+from companion.maps.cell_search import (
+    DC,
+    DR,
+    contacts,
+    dial,
+    heap_pop,
+    heap_push,
+    neighbours,
+    spanning_forest,
+    trace,
+)
 
 __all__ = [
     "spanning_paths",
     "first_per_key",
-    "tree_pairs",
     "nearest_path",
     "shortest_path",
     "SQRT2",
 ]
 
 SQRT2 = math.sqrt(2.0)
-_PY_KRUSKAL_MAX_PAIRS = 256  # up to this many candidate links, the spanning tree in plain Python
-
-
-def _csr(weight: np.ndarray, indices: np.ndarray, indptr: np.ndarray, n: int) -> csr_matrix:
-    """An (n, n) CSR matrix in the dtypes scipy's csgraph uses (float64, int32), so it copies nothing."""
-    index = np.int32 if n < 2**31 - 1 and len(indices) < 2**31 - 1 else np.int64
-    return csr_matrix(
-        (
-            weight.astype(np.float64, copy=False),
-            indices.astype(index, copy=False),
-            indptr.astype(index, copy=False),
-        ),
-        shape=(n, n),
-    )
-
-
-def tree_pairs(lo: np.ndarray, hi: np.ndarray, cost: np.ndarray, n: int) -> set[tuple[int, int]]:
-    """The (lo, hi) pairs of a minimum spanning forest of the distinct pairs' graph on n nodes: Kruskal in
-    plain Python for the few pairs of a fragment join (scipy's call costs ~0.25 ms, a tenth of a small
-    join), scipy's ``minimum_spanning_tree`` for many. Ties go to the smaller pair."""
-    if lo.size > _PY_KRUSKAL_MAX_PAIRS:
-        tree = minimum_spanning_tree(_csr_from_edges(lo, hi, cost, n))
-        rows = np.repeat(np.arange(n), np.diff(tree.indptr))
-        return set(zip(rows.tolist(), tree.indices.tolist(), strict=True))
-    parent = list(range(n))
-
-    def root(x: int) -> int:
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = parent[x]
-        return x
-
-    chosen = set()
-    for k in np.lexsort((hi, lo, cost)).tolist():
-        a, b = root(int(lo[k])), root(int(hi[k]))
-        if a != b:
-            parent[a] = b
-            chosen.add((int(lo[k]), int(hi[k])))
-    return chosen
-
-
-def _csr_from_edges(rows: np.ndarray, cols: np.ndarray, weight: np.ndarray, n: int) -> csr_matrix:
-    """An (n, n) CSR matrix of the (row, col) entries, built by one stable sort of the rows (no COO
-    matrix: its checks cost more than the sort on the small graphs of a fragment join, and it would sum
-    repeated entries, which stay here as parallel edges)."""
-    order = np.argsort(rows, kind="stable")
-    indptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
-    return _csr(weight[order], cols[order], indptr, n)
 
 
 def spanning_paths(
@@ -175,7 +133,8 @@ def spanning_paths(
                 chosen.add((a_g, b_g))
             seen.update((a_g, b_g))
     else:
-        chosen = tree_pairs(lo[best], hi[best], c_cost[best], n_g)
+        tree = spanning_forest(lo[best], hi[best], c_cost[best], n_g)
+        chosen = set(zip(lo[best][tree].tolist(), hi[best][tree].tolist(), strict=True))
     paths = []
     for k in best.tolist():
         if (int(lo[k]), int(hi[k])) in chosen:

@@ -5,7 +5,9 @@ labels met along an edge onto the smaller one, then pointer jumping points every
 (labels only shrink, so no cycles form; a roadmap needs about three rounds at any map size). It beats a
 Python union-find and, on small graphs, scipy's ``connected_components``, whose input validation costs more
 than a 64² roadmap's whole labelling; a graph still unsettled after ``_MAX_ROUNDS`` goes to scipy. Where a set
-must grow edge by edge (Kruskal), the one union-find is scipy's :class:`scipy.cluster.hierarchy.DisjointSet`.
+must grow edge by edge (Kruskal) in Python, the union-find is scipy's
+:class:`scipy.cluster.hierarchy.DisjointSet`; compiled code (the grid searches' trees, the SkelUnet join)
+uses :func:`companion.maps.cell_search.root`.
 """
 
 from __future__ import annotations

@@ -10,21 +10,15 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from companion.maps.cell_search import root
+
 __all__ = ["add_links", "cells_labelled", "loose_ends", "near_any", "near_cells", "near_passable", "passable"]
-
-
-@numba.njit(cache=True, nogil=True)
-def _find(parent, x):  # type: ignore[no-untyped-def]
-    while parent[x] != x:
-        parent[x] = parent[parent[x]]
-        x = parent[x]
-    return x
 
 
 @numba.njit(cache=True, nogil=True)
 def _merge(parent, size, x, y):  # type: ignore[no-untyped-def]
     """Union by size; between equal sizes the set whose root comes first stays the root."""
-    a, b = _find(parent, x), _find(parent, y)
+    a, b = root(parent, x), root(parent, y)
     if a == b:
         return
     if size[a] < size[b] or (size[a] == size[b] and b < a):
@@ -72,7 +66,7 @@ def add_links(path_cells, offsets, group_a, group_b, active, s_flat, s_lab_flat,
                     _merge(parent, size, pos[own[i]], pos[nb])
     root_of = np.arange(alive.size)
     for j in range(n_a):
-        root_of[active[j]] = active[_find(parent, j)]
+        root_of[active[j]] = active[root(parent, j)]
     out = np.concatenate((cells, path_cells))
     for f in out:
         s_lab_flat[f] = root_of[s_lab_flat[f]]

@@ -21,7 +21,17 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from companion.maps.cell_search import DC, DR, components, contacts, dial, neighbours, step_half, trace
+from companion.maps.cell_search import (
+    DC,
+    DR,
+    components,
+    contacts,
+    dial,
+    neighbours,
+    spanning_forest,
+    step_half,
+    trace,
+)
 
 __all__ = ["Links", "spanning_paths_labelled"]
 
@@ -95,14 +105,6 @@ def spanning_paths_labelled(
 
 
 @numba.njit(cache=True, nogil=True)
-def _root(parent, x):  # type: ignore[no-untyped-def]
-    while parent[x] != x:
-        parent[x] = parent[parent[x]]
-        x = parent[x]
-    return x
-
-
-@numba.njit(cache=True, nogil=True)
 def _tree_links(n_g, pred, cells, c_a, c_b, c_ga, c_gb, c_cost):  # type: ignore[no-untyped-def]
     """The contacts' minimum spanning forest (Kruskal; each pair's cheapest contact, the first among
     equals; ties by (cost, smaller group, larger group)), traced back: (cells, offsets, group a, group
@@ -117,15 +119,8 @@ def _tree_links(n_g, pred, cells, c_a, c_b, c_ga, c_gb, c_cost):  # type: ignore
         if t == 0 or key[order[t]] != key[order[t - 1]]:
             first[n_f] = order[t]
             n_f += 1
-    first = first[:n_f]  # by pair, so a stable sort by cost orders them by (cost, lo, hi)
-    parent = np.arange(n_g)
-    chosen = np.zeros(n_f, dtype=np.bool_)
-    for t in np.argsort(c_cost[first], kind="mergesort"):
-        k = first[t]
-        a, b = _root(parent, lo[k]), _root(parent, key[k] - lo[k] * n_g)
-        if a != b:
-            parent[a] = b
-            chosen[t] = True
+    first = first[:n_f]
+    chosen = spanning_forest(lo[first], key[first] - lo[first] * n_g, c_cost[first], n_g)
     picked = first[chosen]
     offsets = np.zeros(picked.size + 1, dtype=np.int64)
     for t in range(picked.size):

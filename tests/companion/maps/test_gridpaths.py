@@ -10,7 +10,7 @@ from scipy.cluster.hierarchy import DisjointSet
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
-from companion.maps.cell_search import neighbours
+from companion.maps.cell_search import neighbours, spanning_forest
 from companion.maps.gridpaths import (
     nearest_path,
     shortest_path,
@@ -214,18 +214,20 @@ def test_query_point_that_sees_no_vertex_walks_to_the_nearest_by_path() -> None:
     assert path_cost(path) == pytest.approx(ref[3 * 11 + 3], abs=1e-9)
 
 
-def test_tree_pairs_python_and_scipy_agree(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The join's spanning tree: the plain-Python Kruskal (few pairs) and scipy's (many) pick the same
-    forest, on random pair graphs with distinct costs (some disconnected)."""
-    import companion.maps.gridpaths as gridpaths
-
+def test_spanning_forest_is_scipys_minimum_spanning_forest() -> None:
+    """cell_search.spanning_forest (Kruskal, the trees of spanning_paths and of the SkelUnet join) picks
+    scipy's minimum spanning forest on random pair graphs with distinct costs (some disconnected), and
+    between equal costs the pair that comes first."""
     rng = np.random.default_rng(12)
-    for n in (2, 5, 30, 120):
+    for n in (2, 5, 30, 120, 600):
         pairs = np.unique(np.sort(rng.integers(0, n, (3 * n, 2)), axis=1), axis=0)
         pairs = pairs[pairs[:, 0] != pairs[:, 1]]
         cost = rng.permutation(pairs.shape[0]) + 1.0
-        monkeypatch.setattr(gridpaths, "_PY_KRUSKAL_MAX_PAIRS", 10**9)
-        python = gridpaths.tree_pairs(pairs[:, 0], pairs[:, 1], cost, n)
-        monkeypatch.setattr(gridpaths, "_PY_KRUSKAL_MAX_PAIRS", -1)
-        scipy_tree = gridpaths.tree_pairs(pairs[:, 0], pairs[:, 1], cost, n)
-        assert python == scipy_tree and len(python) <= n - 1
+        chosen = spanning_forest(pairs[:, 0], pairs[:, 1], cost, n)
+        dense = coo_matrix((cost, (pairs[:, 0], pairs[:, 1])), shape=(n, n)).tocsr()
+        tree = minimum_spanning_tree(dense).tocoo()
+        want = set(zip(tree.row.tolist(), tree.col.tolist(), strict=True))
+        assert set(map(tuple, pairs[chosen].tolist())) == want and chosen.sum() <= n - 1
+    # A triangle of equal costs: the two first pairs in (lo, hi) order.
+    lo, hi = np.array([1, 0, 0]), np.array([2, 2, 1])
+    assert spanning_forest(lo, hi, np.ones(3), 3).tolist() == [False, True, True]
