@@ -188,9 +188,7 @@ def upload_pymavlink(n: int, reps: int) -> list[float]:
             if conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.2) is not None:
                 break
             assert time.monotonic() < deadline, "no HEARTBEAT from the simulator"
-        items = [
-            encode_mission_item(conn.mav, item=it, target=(1, 1)) for it in _upload_items(n)
-        ]
+        items = [encode_mission_item(conn.mav, item=it, target=(1, 1)) for it in _upload_items(n)]
         times = []
         for _ in range(reps):
             t0 = time.perf_counter()

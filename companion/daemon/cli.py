@@ -263,8 +263,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--end", choices=END_ACTIONS, default="land", help="what ends the mission")
     p.add_argument("--acceptance-radius-m", type=float, default=0.0, help="waypoint radius (0: autopilot's)")
     p.add_argument("--timeout-s", type=float, default=30.0, help="wait for heartbeat and home, s")
-    p.add_argument("--mission-timeout-s", type=float, default=MissionProtocolTiming.timeout_s,
-                   help="mission protocol wait per step, s (default %(default)s)")
+    p.add_argument(
+        "--mission-timeout-s",
+        type=float,
+        default=MissionProtocolTiming.timeout_s,
+        help="mission protocol wait per step, s (default %(default)s)",
+    )
     p.add_argument("--mission-retries", type=int, default=MissionProtocolTiming.retries,
                    help="mission protocol retries per step (default %(default)s)")  # fmt: skip
     p.add_argument(
