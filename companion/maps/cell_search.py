@@ -69,18 +69,22 @@ def neighbours(w, cells, corner_cutting):  # type: ignore[no-untyped-def]
         if i + 1 < n and cells[i + 1] == f + 1 and c + 1 < w:  # east (0) and, seen from there, west (7)
             nbr[i, 0] = i + 1
             nbr[i + 1, 7] = i
-        while p < n and cells[p] < f + w - 1:
+        below = f + w
+        while p < n and cells[p] < below - 1:
             p += 1
-        for k in range(1, 4):  # SW, S, SE, and seen from there NE, N, NW
-            dc = DC[k]
-            if c + dc < 0 or c + dc >= w:
-                continue
-            q = p + dc + 1
-            while q > p and (q >= n or cells[q] > f + w + dc):
-                q -= 1
-            if q < n and cells[q] == f + w + dc:
-                nbr[i, k] = q
-                nbr[q, 7 - k] = i
+        q = p  # SW (1), S (2), SE (3) are consecutive cells if present; seen from there NE, N, NW
+        if q < n and cells[q] == below - 1:
+            if c > 0:
+                nbr[i, 1] = q
+                nbr[q, 6] = i
+            q += 1
+        if q < n and cells[q] == below:
+            nbr[i, 2] = q
+            nbr[q, 5] = i
+            q += 1
+        if q < n and cells[q] == below + 1 and c + 1 < w:
+            nbr[i, 3] = q
+            nbr[q, 4] = i
     if not corner_cutting:
         for i in range(n):  # a diagonal needs both orthogonal cells it passes between
             east, west, south, north = nbr[i, 0], nbr[i, 7], nbr[i, 2], nbr[i, 5]
