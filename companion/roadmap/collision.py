@@ -18,7 +18,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["segments_collide", "segments_min", "touched_cells", "touched_cells_flat"]
+__all__ = ["first_free_segment", "segments_collide", "segments_min", "touched_cells", "touched_cells_flat"]
 
 
 def _to_doubled(points: np.ndarray) -> np.ndarray:
@@ -171,6 +171,40 @@ def segments_collide(blocked: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.
     """
     a, b = _endpoints(p0, p1)
     return _collide(np.asarray(blocked, dtype=bool), a, b)
+
+
+def first_free_segment(blocked: np.ndarray, start_xy: tuple[int, int], ends_xy: np.ndarray) -> int:
+    """The index of the first of the segments from one cell centre ``start_xy`` (x = column, y = row) to the
+    cell centres ``ends_xy`` int (N, 2) that touches no blocked cell (as :func:`segments_collide`), -1 if
+    every one does: the query's join to the nearest visible vertex, in one compiled call that stops at the
+    first free segment."""
+    ends = np.asarray(ends_xy)
+    if not np.issubdtype(ends.dtype, np.integer):
+        raise ValueError("first_free_segment takes integer cell centres")
+    ends = np.ascontiguousarray(ends, dtype=np.int64).reshape(-1, 2)
+    return int(_first_free(np.asarray(blocked, dtype=bool), int(start_xy[0]), int(start_xy[1]), ends))
+
+
+@numba.njit(cache=True, nogil=True)
+def _first_free(blocked, x, y, ends):  # type: ignore[no-untyped-def]
+    h, w = blocked.shape
+    longest = 0
+    for i in range(ends.shape[0]):
+        longest = max(longest, abs(ends[i, 0] - x), abs(ends[i, 1] - y))
+    room = 3 * (longest + 3)  # as _room, in doubled coordinates
+    rows = np.empty(room, dtype=np.int64)
+    cols = np.empty(room, dtype=np.int64)
+    for i in range(ends.shape[0]):
+        m = _walk(2 * x, 2 * y, 2 * ends[i, 0], 2 * ends[i, 1], rows, cols)
+        hit = False
+        for j in range(m):
+            r, c = rows[j], cols[j]
+            if r < 0 or r >= h or c < 0 or c >= w or blocked[r, c]:
+                hit = True
+                break
+        if not hit:
+            return i
+    return -1
 
 
 def segments_min(field: np.ndarray, p0: np.ndarray, p1: np.ndarray, *, outside: float = 0.0) -> np.ndarray:

@@ -25,9 +25,10 @@ from companion.maps.arrays import unique_sorted
 from companion.maps.grid import OccupancyGrid
 from companion.maps.gridpaths import nearest_path
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions
-from companion.roadmap.collision import segments_collide
+from companion.roadmap.collision import first_free_segment, segments_collide
 from companion.roadmap.components import component_ids
 from companion.roadmap.costs import edge_clearance_px
+from companion.roadmap.nearby import VertexBuckets
 from companion.roadmap.search import RoadmapSearch, astar_lists
 
 if TYPE_CHECKING:
@@ -139,9 +140,19 @@ class Roadmap:
             if len(self.vertices_rc)
             else np.zeros(0, dtype=np.int32)
         )
-        self._tree = cKDTree(self.vertices_rc) if len(self.vertices_rc) else None
         self._xy = self.vertices_rc[:, ::-1].astype(np.float64)
         self._xy_int = np.ascontiguousarray(self.vertices_rc[:, ::-1])
+
+    @cached_property
+    def _buckets(self) -> VertexBuckets:
+        """The vertices binned for the query's nearest-vertex look-up on large roadmaps (first use)."""
+        return VertexBuckets(self.vertices_rc)
+
+    @cached_property
+    def _kdtree(self) -> cKDTree:
+        """A KD-tree of the vertices for the query's wider look-ups, when none of the nearest is visible
+        (built on first use)."""
+        return cKDTree(self.vertices_rc)
 
     # ----------------------------------------------------------------------------------------------
     @cached_property
@@ -243,34 +254,35 @@ class Roadmap:
     def _join(self, cell: tuple[int, int], region: int, what: str) -> tuple[int, list[tuple[int, int]]]:
         """The vertex a query point joins: the nearest visible one of its region, or, when it sees none,
         the nearest one reached by a grid path. Returns (vertex, leading points from the cell)."""
-        if self._tree is None:
+        if self.vertex_count == 0:
             raise NoPathError(f"the roadmap has no vertex in the free region of the {what}")
-        p = np.array([[cell[1], cell[0]]], dtype=np.int64)
+        xy = (cell[1], cell[0])
         # The nearest few are checked first (usually the first is visible), then a larger neighbourhood. On
-        # small roadmaps a brute-force distance beats the KD-tree's call overhead.
+        # small roadmaps a brute-force distance; on large ones the compiled bucket search (the KD-tree's
+        # call from Python costs ~22 µs, most of a query; ties there: the smaller vertex index).
         kk = min(4, self.vertex_count)
         if self.vertex_count <= _BRUTE_FORCE_MAX_VERTICES:
             d2 = (self.vertices_rc[:, 0] - cell[0]) ** 2 + (self.vertices_rc[:, 1] - cell[1]) ** 2
             near = np.argpartition(d2, kk - 1)[:kk] if kk < self.vertex_count else np.arange(kk)
             near = near[np.argsort(d2[near], kind="stable")]
         else:
-            near = np.atleast_1d(self._tree.query(cell, k=kk)[1])
+            near = self._buckets.nearest(cell, kk)
         near = near[self.vertex_region[near] == region]
         if near.size:
-            free = ~segments_collide(self._occupied, np.repeat(p, near.size, axis=0), self._xy_int[near])
-            if free.any():
-                return int(near[np.argmax(free)]), [cell]
+            first = first_free_segment(self._occupied, xy, self._xy_int[near])
+            if first >= 0:
+                return int(near[first]), [cell]
         k = 32
         total = self.vertex_count
         while True:
             kk = min(k, total)
-            _, idx = self._tree.query([cell], k=kk)
+            _, idx = self._kdtree.query([cell], k=kk)
             idx = np.atleast_1d(idx.reshape(-1))
             idx = idx[self.vertex_region[idx] == region]
             if idx.size:
-                free = ~segments_collide(self._occupied, np.repeat(p, idx.size, axis=0), self._xy_int[idx])
-                if free.any():
-                    return int(idx[np.argmax(free)]), [cell]
+                first = first_free_segment(self._occupied, xy, self._xy_int[idx])
+                if first >= 0:
+                    return int(idx[first]), [cell]
             if kk == total:
                 break
             k *= 4

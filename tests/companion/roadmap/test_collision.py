@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from companion.roadmap.collision import segments_collide, touched_cells
+from companion.roadmap.collision import first_free_segment, segments_collide, touched_cells
 from tests.companion.roadmap.supercover import supercover, walk_collides
 
 
@@ -60,3 +60,20 @@ def test_touched_cells_equal_supercover_sets():
 def test_rejects_off_lattice_points():
     with pytest.raises(ValueError, match="half-integer"):
         segments_collide(np.zeros((3, 3), bool), np.array([[0.3, 0]]), np.array([[1, 1]]))
+
+
+def test_first_free_segment_is_the_first_that_walk_misses():
+    """The query join's kernel: the first of the segments from one cell centre that touches no blocked
+    cell (the supercover walk's answer), -1 when all do; off-map ends count as blocked."""
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        h, w = int(rng.integers(1, 30)), int(rng.integers(1, 30))
+        blocked = rng.random((h, w)) < rng.uniform(0.0, 0.4)
+        start = (int(rng.integers(0, w)), int(rng.integers(0, h)))
+        ends = np.stack([rng.integers(-2, w + 2, 6), rng.integers(-2, h + 2, 6)], axis=1)
+        hits = [walk_collides(blocked, start, tuple(e)) for e in ends.tolist()]
+        want = hits.index(False) if False in hits else -1
+        assert first_free_segment(blocked, start, ends) == want
+        assert first_free_segment(blocked, start, ends[:0]) == -1
+    with pytest.raises(ValueError, match="integer"):
+        first_free_segment(np.zeros((2, 2), bool), (0, 0), np.array([[0.5, 1.0]]))
