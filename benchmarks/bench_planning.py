@@ -64,7 +64,7 @@ def bench_size(size: int, n_maps: int, n_queries: int, repeats: int, seed: int) 
         add("skimage zhang (peer)", median_ms(lambda free=free: skeletonize(free, method="zhang"), repeats))
         add("skelunet skeleton", median_ms(partial(skelunet.skeletonize, grid.free), repeats))
         builds = [build_roadmap(grid, zs) for _ in range(repeats)]
-        for stage in ("skeleton", "graph", "repair"):
+        for stage in ("skeleton", "graph", "regions", "repair"):
             add(f"zs {stage}", float(np.median([b.timings_ms[stage] for b in builds])))
         # The obstacle polygons are no build stage any more (Roadmap.obstacles traces them on first use).
         add("zs polygons (on first use)", median_ms(partial(obstacle_polygons, grid.occupied), repeats))

@@ -2,7 +2,7 @@
 
 Prints Markdown tables of medians with ratios to peers measured in the same run:
 
-* roadmap build per stage (skeleton, graph, repair) of ``skelunet`` and ``zhang-suen``
+* roadmap build per stage (skeleton, graph, regions, repair) of ``skelunet`` and ``zhang-suen``
   (``make_planner(method).prepare(grid)``) against scikit-image's Zhang-Suen
   (``skeletonize(method="zhang")``) of the same grid, on two stand-ins of navigation2's maps (the depot,
   604 × 307 at 0.05 m, and the warehouse, 1674 × 1006 at 0.03 m; the nav2 maps themselves are not shipped:
@@ -44,7 +44,7 @@ from companion.roadmap.grid_astar import grid_astar
 from companion.roadmap.planners import PlannerOptions, make_planner
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
-STAGES = ("skeleton", "graph", "repair")
+STAGES = ("skeleton", "graph", "regions", "repair")
 PAPER_M = 0.125
 
 

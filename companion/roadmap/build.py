@@ -39,7 +39,8 @@ def build_roadmap(
     Returns
     -------
     Roadmap
-        ``timings_ms`` holds the stages: skeleton, graph, repair. The obstacle polygons
+        ``timings_ms`` holds the stages: skeleton, graph, regions (the free regions' labels, which
+        repair and the queries use), repair. The obstacle polygons
         (``roadmap.obstacles``) are traced on first use only: the edge check works on the grid.
     """
     timings: dict[str, float] = {}
@@ -99,7 +100,9 @@ def roadmap_from_vertices(
     edges = knn_edges(vertices_rc, grid.occupied, k)
     timings["graph"] = _lap(t)
     report: dict[str, int] = {}
-    regions = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
+    t = time.perf_counter()
+    regions = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)  # for repair and the queries
+    timings["regions"] = _lap(t)
     if repair:
         t = time.perf_counter()
         vertices_rc, edges, report = repair_roadmap(grid.free, regions[0], vertices_rc, edges)

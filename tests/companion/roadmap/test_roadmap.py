@@ -51,7 +51,7 @@ def test_every_edge_is_collision_free_and_vertices_are_skeleton_cells():
         for i, j in rm.edges:
             (r0, c0), (r1, c1) = rm.vertices_rc[i], rm.vertices_rc[j]
             assert not walk_collides(grid.occupied, (c0, r0), (c1, r1))
-        assert set(rm.timings_ms) == {"skeleton", "graph"}  # polygons are traced on first use only
+        assert set(rm.timings_ms) == {"skeleton", "graph", "regions"}  # polygons: traced on first use only
         assert "obstacles" not in vars(rm)
         assert len(rm.obstacles) > 0 and rm.obstacles is rm.obstacles
 
