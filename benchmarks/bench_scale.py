@@ -26,6 +26,7 @@ import argparse
 import heapq
 import math
 import sys
+import time
 from functools import partial
 from pathlib import Path
 
@@ -86,16 +87,30 @@ def shared_maps() -> dict[str, OccupancyGrid]:
 
 
 def bench_build(grid: OccupancyGrid, repeats: int, threads: int) -> dict[str, float]:
+    """Each repeat times the peer and both builds in turn (interleaved), so that a burst of load from
+    other processes hits the rows alike."""
     row: dict[str, float] = {}
     free = grid.free.copy()
-    row["skimage zhang (peer)"] = median_ms(lambda: skeletonize(free, method="zhang"), repeats, warmup=1)
-    for method, tag in (("skelunet", "oss"), ("zhang-suen", "zs")):
-        planner = make_planner(method, PlannerOptions(skelunet_threads=threads))
+    planners = {
+        tag: make_planner(method, PlannerOptions(skelunet_threads=threads))
+        for method, tag in (("skelunet", "oss"), ("zhang-suen", "zs"))
+    }
+    skeletonize(free, method="zhang")
+    for planner in planners.values():
         planner.prepare(grid)  # warm-up: model load, caches
-        runs = [planner.prepare(grid) for _ in range(repeats)]
+    peer: list[float] = []
+    runs: dict[str, list[dict[str, float]]] = {tag: [] for tag in planners}
+    for _ in range(repeats):
+        t = time.perf_counter()
+        skeletonize(free, method="zhang")
+        peer.append((time.perf_counter() - t) * 1e3)
+        for tag, planner in planners.items():
+            runs[tag].append(planner.prepare(grid))
+    row["skimage zhang (peer)"] = float(np.median(peer))
+    for tag, done in runs.items():
         for stage in STAGES:
-            row[f"{tag} {stage}"] = float(np.median([r.get(stage, 0.0) for r in runs]))
-        row[f"{tag} build"] = float(np.median([sum(r.get(s, 0.0) for s in STAGES) for r in runs]))
+            row[f"{tag} {stage}"] = float(np.median([r.get(stage, 0.0) for r in done]))
+        row[f"{tag} build"] = float(np.median([sum(r.get(s, 0.0) for s in STAGES) for r in done]))
     return row
 
 
