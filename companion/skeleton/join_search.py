@@ -6,7 +6,9 @@ path metric), each pair of pieces whose fronts meet has a cheapest contact, and 
 spanning tree is the cheapest way to join the pieces within those cells (Mehlhorn 1988: a minimum
 spanning tree of the contacts is one of the pieces' complete shortest-path graph). The pieces are not
 lists of cells but a label image, read only next to the passable cells, so a piece of thousands of cells
-costs nothing.
+costs nothing; a component of the passable cells next to fewer than two pieces is not searched at all. The
+spanning tree (Kruskal, :func:`companion.maps.cell_search.spanning_forest`) and the traced paths come out
+of the same compiled code, as arrays (:class:`Links`).
 
 A cell costs ``1 - p + floor`` for its probability ``p`` (clipped to [0, 1]); a step between two cells
 costs its length (1 or sqrt 2; corners may be cut) times the mean of their costs. On the join's searches
