@@ -129,9 +129,17 @@ def bench_join(repeats: int, seed: int, threads: int) -> dict[str, float]:
     free = grid.free
     prob = sk.probability(free)
     skel = (prob >= sk.threshold) & free
-    net = median_ms(partial(sk.probability, free), repeats, warmup=1)
-    join = median_ms(partial(join_fragments, skel, prob, free), repeats, warmup=1)
-    return {"network forward (1024²)": net, "join_fragments (1024²)": join}
+    fns = {"network forward (1024²)": partial(sk.probability, free)}
+    fns["join_fragments (1024²)"] = partial(join_fragments, skel, prob, free)
+    times: dict[str, list[float]] = {name: [] for name in fns}
+    for fn in fns.values():
+        fn()  # warm-up
+    for _ in range(max(repeats, 5)):  # interleaved, as the builds
+        for name, fn in fns.items():
+            t = time.perf_counter()
+            fn()
+            times[name].append((time.perf_counter() - t) * 1e3)
+    return {name: float(np.median(v)) for name, v in times.items()}
 
 
 def python_astar(free: np.ndarray, s: tuple[int, int], t: tuple[int, int]) -> float:
