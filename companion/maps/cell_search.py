@@ -238,12 +238,10 @@ def root(parent, x):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True, nogil=True)
-def spanning_forest(lo, hi, cost, n):  # type: ignore[no-untyped-def]
-    """Bool (M,): the pairs ``(lo[k], hi[k])`` (nodes < ``n``) of a minimum spanning forest by ``cost``
-    (Kruskal), equal costs taken in the order of (lo, hi)."""
-    order = np.argsort(hi, kind="mergesort")
-    order = order[np.argsort(lo[order], kind="mergesort")]
-    order = order[np.argsort(cost[order], kind="mergesort")]
+def spanning_forest(lo, hi, order, n):  # type: ignore[no-untyped-def]
+    """Bool (M,): the pairs ``(lo[k], hi[k])`` (nodes < ``n``) that Kruskal keeps, taking them in ``order``
+    (the pairs' indices by cost; ``np.lexsort((hi, lo, cost))`` breaks ties by pair). The caller sorts:
+    numba's sorts take seconds to compile."""
     parent = np.arange(n)
     chosen = np.zeros(lo.size, dtype=np.bool_)
     for k in order:

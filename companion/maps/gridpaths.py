@@ -133,8 +133,9 @@ def spanning_paths(
                 chosen.add((a_g, b_g))
             seen.update((a_g, b_g))
     else:
-        tree = spanning_forest(lo[best], hi[best], c_cost[best], n_g)
-        chosen = set(zip(lo[best][tree].tolist(), hi[best][tree].tolist(), strict=True))
+        lo_b, hi_b = lo[best], hi[best]
+        tree = spanning_forest(lo_b, hi_b, np.lexsort((hi_b, lo_b, c_cost[best])), n_g)
+        chosen = set(zip(lo_b[tree].tolist(), hi_b[tree].tolist(), strict=True))
     paths = []
     for k in best.tolist():
         if (int(lo[k]), int(hi[k])) in chosen:

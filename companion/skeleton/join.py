@@ -119,7 +119,7 @@ def join_fragments(
             domain = passable(domain, free_flat, s_flat, r_flat, split)
         elif radius <= _DILATE_MAX_PX:  # the cells within radius of the minor pieces themselves
             minor = _minor_cells(s_lab_flat, cells, comp_region, active)
-            domain = near_passable(minor, h, w, radius, free_flat, s_flat, r_flat, split)
+            domain = near_passable(np.sort(minor), h, w, radius, free_flat, s_flat, r_flat, split)
         else:  # wider: the minor pieces' boxes grown by the radius
             minor = _minor_cells(s_lab_flat, cells, comp_region, active)
             domain = np.flatnonzero(_around((h, w), minor, s_lab_flat, radius))

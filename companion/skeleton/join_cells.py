@@ -67,7 +67,9 @@ def add_links(path_cells, offsets, group_a, group_b, active, s_flat, s_lab_flat,
     root_of = np.arange(alive.size)
     for j in range(n_a):
         root_of[active[j]] = active[root(parent, j)]
-    out = np.concatenate((cells, path_cells))
+    out = np.empty(cells.size + m, dtype=np.int64)
+    out[: cells.size] = cells
+    out[cells.size :] = path_cells
     for f in out:
         s_lab_flat[f] = root_of[s_lab_flat[f]]
     for j in range(n_a):
@@ -131,18 +133,16 @@ def near_any(points, targets, h, w, reach):  # type: ignore[no-untyped-def]
 def near_cells(cells, mask_flat, h, w, reach):  # type: ignore[no-untyped-def]
     """Mark in ``mask_flat`` (bool (h·w,), in place) every cell within ``reach`` (chessboard) of one of the
     flat ``cells``; returns the cells newly marked (flat, in no order)."""
-    out = np.empty(0, dtype=np.int64)
+    room = 0  # the windows' cells: an upper bound (the buffer's untouched pages cost nothing)
+    for f in cells:
+        r, c = f // w, f % w
+        room += (min(r + reach + 1, h) - max(r - reach, 0)) * (min(c + reach + 1, w) - max(c - reach, 0))
+    out = np.empty(room, dtype=np.int64)
     n = 0
     for f in cells:
         r, c = f // w, f % w
-        r0, r1, c0, c1 = max(r - reach, 0), min(r + reach + 1, h), max(c - reach, 0), min(c + reach + 1, w)
-        need = n + (r1 - r0) * (c1 - c0)
-        if need > out.size:
-            grown = np.empty(max(2 * out.size, need, 1024), dtype=np.int64)
-            grown[:n] = out[:n]
-            out = grown
-        for rr in range(r0, r1):
-            for cc in range(c0, c1):
+        for rr in range(max(r - reach, 0), min(r + reach + 1, h)):
+            for cc in range(max(c - reach, 0), min(c + reach + 1, w)):
                 g = rr * w + cc
                 if not mask_flat[g]:
                     mask_flat[g] = True
@@ -153,13 +153,13 @@ def near_cells(cells, mask_flat, h, w, reach):  # type: ignore[no-untyped-def]
 
 @numba.njit(cache=True, nogil=True)
 def near_passable(cells, h, w, reach, free_flat, s_flat, r_flat, split):  # type: ignore[no-untyped-def]
-    """The passable cells (as :func:`passable`) within ``reach`` (chessboard) of the flat ``cells``, sorted:
-    a dilation by rows (the cells' row spans merged) then by columns (a sweep counting, per column, the
-    spans of the rows within reach), so the work is the spans and the dilated rows, not a window per
+    """The passable cells (as :func:`passable`) within ``reach`` (chessboard) of the flat ``cells`` (sorted),
+    sorted: a dilation by rows (the cells' row spans merged) then by columns (a sweep counting, per column,
+    the spans of the rows within reach), so the work is the spans and the dilated rows, not a window per
     cell."""
     if cells.size == 0:
         return np.empty(0, dtype=np.int64)
-    order = np.sort(cells)
+    order = cells  # sorted by the caller (numba's sort takes seconds to compile)
     lo = np.empty(order.size, dtype=np.int64)  # merged spans [lo, hi] of each row, rows ascending
     hi = np.empty(order.size, dtype=np.int64)
     row = np.empty(order.size, dtype=np.int64)
@@ -173,12 +173,13 @@ def near_passable(cells, h, w, reach, free_flat, s_flat, r_flat, split):  # type
             row[n], lo[n], hi[n] = r, a, b
             n += 1
     c_lo, c_hi = lo[:n].min(), hi[:n].max()
+    r_lo, r_hi = max(row[0] - reach, 0), min(row[n - 1] + reach, h - 1)
     count = np.zeros(w, dtype=np.int64)
-    out = np.empty(1024, dtype=np.int64)
+    out = np.empty((r_hi - r_lo + 1) * (c_hi - c_lo + 1), dtype=np.int64)  # a bound: untouched pages are free
     m = 0
     enter = leave = 0  # next span to count in, next to count out
     live = 0
-    for r in range(max(row[0] - reach, 0), min(row[n - 1] + reach, h - 1) + 1):
+    for r in range(r_lo, r_hi + 1):
         while enter < n and row[enter] <= r + reach:
             for c in range(lo[enter], hi[enter] + 1):
                 count[c] += 1
@@ -191,10 +192,6 @@ def near_passable(cells, h, w, reach, free_flat, s_flat, r_flat, split):  # type
             leave += 1
         if live == 0:
             continue
-        if m + (c_hi - c_lo + 1) > out.size:
-            grown = np.empty(2 * out.size + c_hi - c_lo + 1, dtype=np.int64)
-            grown[:m] = out[:m]
-            out = grown
         for c in range(c_lo, c_hi + 1):
             f = r * w + c
             if count[c] > 0 and free_flat[f] and not s_flat[f] and split[r_flat[f]]:

@@ -34,6 +34,7 @@ from companion.maps.cell_search import (
     step_half,
     trace,
 )
+from companion.maps.gridpaths import first_per_key
 
 __all__ = ["Links", "spanning_paths_labelled"]
 
@@ -103,50 +104,41 @@ def spanning_paths_labelled(
         raise ValueError(f"floor {floor} is too small next to the costliest cell (1 + floor)")
     if c_cost.size == 0:
         return _NO_LINKS
-    return Links(*_tree_links(n_g, pred, cells, c_a, c_b, c_ga, c_gb, c_cost))
+    # Each pair's cheapest contact (the first among equals), then Kruskal over them by (cost, pair).
+    lo, hi = np.minimum(c_ga, c_gb), np.maximum(c_ga, c_gb)
+    first = first_per_key(lo * n_g + hi, c_cost)  # by pair
+    by_cost = np.argsort(c_cost[first], kind="stable")  # the firsts are by pair: ties go to the smaller
+    chosen = spanning_forest(lo[first], hi[first], by_cost, n_g)
+    picked = first[chosen]
+    path_cells, offsets = _trace_links(pred, cells, c_a[picked], c_b[picked])
+    return Links(path_cells, offsets, c_ga[picked], c_gb[picked])
 
 
 @numba.njit(cache=True, nogil=True)
-def _tree_links(n_g, pred, cells, c_a, c_b, c_ga, c_gb, c_cost):  # type: ignore[no-untyped-def]
-    """The contacts' minimum spanning forest (Kruskal; each pair's cheapest contact, the first among
-    equals; ties by (cost, smaller group, larger group)), traced back: (cells, offsets, group a, group
-    b) of the links in the order of their pairs."""
-    lo = np.minimum(c_ga, c_gb)
-    key = lo * n_g + np.maximum(c_ga, c_gb)
-    order = np.argsort(c_cost, kind="mergesort")
-    order = order[np.argsort(key[order], kind="mergesort")]
-    first = np.empty(order.size, dtype=np.int64)
-    n_f = 0
-    for t in range(order.size):
-        if t == 0 or key[order[t]] != key[order[t - 1]]:
-            first[n_f] = order[t]
-            n_f += 1
-    first = first[:n_f]
-    chosen = spanning_forest(lo[first], key[first] - lo[first] * n_g, c_cost[first], n_g)
-    picked = first[chosen]
-    offsets = np.zeros(picked.size + 1, dtype=np.int64)
-    for t in range(picked.size):
-        k = picked[t]
+def _trace_links(pred, cells, c_a, c_b):  # type: ignore[no-untyped-def]
+    """The links' paths traced back, concatenated: (cells, offsets); link ``t`` runs from the root of its
+    a side to contact ``c_a[t]``, then from ``c_b[t]`` (if any) back to the root of its b side."""
+    offsets = np.zeros(c_a.size + 1, dtype=np.int64)
+    for t in range(c_a.size):
         steps = 0
-        for v in (c_a[k], c_b[k]):
+        for v in (c_a[t], c_b[t]):
             while v >= 0:
                 steps += 1
                 v = pred[v]
         offsets[t + 1] = offsets[t] + steps
     out = np.empty(offsets[-1], dtype=np.int64)
-    for t in range(picked.size):
-        k = picked[t]
-        side_a = trace(pred, c_a[k])
+    for t in range(c_a.size):
+        side_a = trace(pred, c_a[t])
         at = offsets[t]
         for i in range(side_a.size):  # from the root of a's side to the contact
             out[at + i] = cells[side_a[side_a.size - 1 - i]]
         at += side_a.size
-        v = c_b[k]
+        v = c_b[t]
         while v >= 0:  # then back from the contact to b's side's root
             out[at] = cells[v]
             at += 1
             v = pred[v]
-    return out, offsets, c_ga[picked], c_gb[picked]
+    return out, offsets
 
 
 @numba.njit(cache=True, nogil=True)

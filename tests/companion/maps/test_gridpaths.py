@@ -215,19 +215,19 @@ def test_query_point_that_sees_no_vertex_walks_to_the_nearest_by_path() -> None:
 
 
 def test_spanning_forest_is_scipys_minimum_spanning_forest() -> None:
-    """cell_search.spanning_forest (Kruskal, the trees of spanning_paths and of the SkelUnet join) picks
-    scipy's minimum spanning forest on random pair graphs with distinct costs (some disconnected), and
-    between equal costs the pair that comes first."""
+    """cell_search.spanning_forest (Kruskal, the trees of spanning_paths and of the SkelUnet join), given
+    the pairs by (cost, pair), picks scipy's minimum spanning forest on random pair graphs with distinct
+    costs (some disconnected), and between equal costs the pair that comes first."""
     rng = np.random.default_rng(12)
     for n in (2, 5, 30, 120, 600):
         pairs = np.unique(np.sort(rng.integers(0, n, (3 * n, 2)), axis=1), axis=0)
         pairs = pairs[pairs[:, 0] != pairs[:, 1]]
         cost = rng.permutation(pairs.shape[0]) + 1.0
-        chosen = spanning_forest(pairs[:, 0], pairs[:, 1], cost, n)
+        chosen = spanning_forest(pairs[:, 0], pairs[:, 1], np.lexsort((pairs[:, 1], pairs[:, 0], cost)), n)
         dense = coo_matrix((cost, (pairs[:, 0], pairs[:, 1])), shape=(n, n)).tocsr()
         tree = minimum_spanning_tree(dense).tocoo()
         want = set(zip(tree.row.tolist(), tree.col.tolist(), strict=True))
         assert set(map(tuple, pairs[chosen].tolist())) == want and chosen.sum() <= n - 1
     # A triangle of equal costs: the two first pairs in (lo, hi) order.
     lo, hi = np.array([1, 0, 0]), np.array([2, 2, 1])
-    assert spanning_forest(lo, hi, np.ones(3), 3).tolist() == [False, True, True]
+    assert spanning_forest(lo, hi, np.lexsort((hi, lo, np.ones(3))), 3).tolist() == [False, True, True]
