@@ -11,8 +11,8 @@ repair (:func:`companion.maps.gridpaths.spanning_paths`) and of the SkelUnet fra
   bucket, so the distances are exact at O(1) per step, without a heap;
 * :func:`contacts`: the forward steps between cells reached from different seeds' groups;
 * :func:`trace`: a search's path back from a node, from its predecessors;
-* :func:`root`: a union-find's root (path halving); :func:`spanning_forest`: Kruskal's minimum spanning
-  forest of a list of weighted pairs (the links of the join and of ``gridpaths.spanning_paths``);
+* :func:`root`: a union-find's root (path halving); :func:`spanning_forest`: Kruskal over a list of pairs
+  in the order the caller sorted them by cost (the links of the join and of ``gridpaths.spanning_paths``);
 * :func:`heap_push`, :func:`heap_pop`: the binary heap of the A* searches (grid and roadmap), ordered by
   key, ties to the larger tie value (an A*'s deeper entry, so equal-f ties in open space are not all
   expanded).
