@@ -56,11 +56,10 @@ def test_add_links_merges_as_the_disjoint_set_version(seed: int) -> None:
     h, w = int(rng.integers(5, 30)), int(rng.integers(5, 30))
     n_labels = int(rng.integers(2, 12))
     s_lab = np.where(rng.random(h * w) < 0.3, rng.integers(1, n_labels + 1, h * w), 0).astype(np.int32)
+    s_lab[:2] = [1, 2]  # at least two pieces
     s_flat = s_lab > 0
     cells = np.flatnonzero(s_flat)
     present = np.unique(s_lab[cells])
-    if present.size < 2:
-        pytest.skip("fewer than two pieces drawn")
     active = np.sort(rng.choice(present, size=int(rng.integers(2, present.size + 1)), replace=False))
     s_lab[cells[~np.isin(s_lab[cells], active)]] = 0  # only active pieces: a link touches no other
     s_flat = s_lab > 0
