@@ -53,7 +53,7 @@ def add_links(path_cells, offsets, group_a, group_b, active, s_flat, s_lab_flat,
     own = np.empty(m, dtype=np.int64)
     for i in range(m):
         own[i] = s_lab_flat[path_cells[i]]
-    for dr in (-1, 0, 1):  # the touched pieces, in the order of the offsets
+    for dr in (-1, 0, 1):  # the touched pieces: direction by direction, then link cell by link cell
         for dc in (-1, 0, 1):
             if dr == 0 and dc == 0:
                 continue
