@@ -1,10 +1,11 @@
 """BUILD_GRAPH and the multi-query roadmap.
 
-Every skeleton cell becomes a vertex; each vertex is joined to its k nearest neighbours (a KD-tree query),
-and an edge is kept only if its segment touches no occupied cell (the exact check of
-:mod:`companion.roadmap.collision`). The roadmap is built once and answers many queries: start and goal are
-joined to the nearest vertex they can see, then A* searches the graph with the Euclidean distance, an
-admissible heuristic because every edge weighs its Euclidean length.
+Every skeleton cell becomes a vertex; each vertex is joined to its k nearest neighbours (exact, ties to
+the smaller index: :func:`companion.roadmap.nearby.knn_pairs`), and an edge is kept only if its segment
+touches no occupied cell (the exact check of :mod:`companion.roadmap.collision`). The roadmap is built
+once and answers many queries: start and goal are joined to the nearest vertex they can see, then A*
+searches the graph with the Euclidean distance, an admissible heuristic because every edge weighs its
+Euclidean length.
 
 Coordinates: vertices are cells (row, col); lengths are in cells (multiply by the grid's resolution_m).
 """
@@ -21,14 +22,13 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from companion.errors import InputError, MapFormatError, NoPathError
-from companion.maps.arrays import unique_sorted
 from companion.maps.grid import OccupancyGrid
 from companion.maps.gridpaths import nearest_path
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.roadmap.collision import first_free_segment, segments_collide
 from companion.roadmap.components import component_ids
 from companion.roadmap.costs import edge_clearance_px
-from companion.roadmap.nearby import VertexBuckets
+from companion.roadmap.nearby import VertexBuckets, knn_pairs
 from companion.roadmap.search import RoadmapSearch, astar_lists
 
 if TYPE_CHECKING:
@@ -51,14 +51,7 @@ def knn_edges(vertices_rc: np.ndarray, occupied: np.ndarray, k: int) -> np.ndarr
     n = vertices_rc.shape[0]
     if n < 2:
         return np.zeros((0, 2), dtype=np.int64)
-    kk = min(k + 1, n)
-    _, nbr = cKDTree(vertices_rc).query(vertices_rc, k=kk)
-    src = np.repeat(np.arange(n), kk - 1)
-    dst = nbr[:, 1:].reshape(-1)
-    lo = np.minimum(src, dst)
-    hi = np.maximum(src, dst)
-    key = unique_sorted(lo * n + hi)
-    lo, hi = key // n, key % n
+    lo, hi = knn_pairs(vertices_rc, k)
     pts = vertices_rc[:, ::-1]  # (x = col, y = row) for the collision kernel
     ok = ~segments_collide(occupied, pts[lo], pts[hi])
     return np.stack([lo[ok], hi[ok]], axis=1)

@@ -1,11 +1,17 @@
-"""The nearest roadmap vertices to a query cell, compiled (numba): the query's join on large roadmaps.
+"""Nearest roadmap vertices, compiled (numba): the query join on large roadmaps, the roadmap's k-NN graph.
 
 A :class:`VertexBuckets` index sorts the vertices into square buckets of ``BUCKET_CELLS`` cells (built once
 per roadmap, O(V)); :meth:`VertexBuckets.nearest` visits the buckets in rings around the query cell and
 stops once no unvisited bucket can hold a nearer vertex, so a query touches a few buckets, not the
-roadmap. Distances are exact (squared, integer); among equally near vertices the smaller index comes
-first. scipy's KD-tree answers the same question in ~22 µs per call from Python, which is most of a
+roadmap. scipy's KD-tree answers the same question in ~22 µs per call from Python, which is most of a
 roadmap query's time; this call takes a few microseconds.
+
+:func:`nearest_others` gives every vertex its k nearest other vertices (the roadmap's k-NN graph,
+:func:`knn_pairs`): on dense vertex sets (skeleton cells) by scanning square rings of cells around each
+vertex in an index image of the vertices' box, on sparse ones through buckets sized to the density.
+
+Distances are exact (squared, integer); among equally near vertices the smaller index comes first, in
+every function here (scipy's KD-tree leaves the order of ties unspecified).
 """
 
 from __future__ import annotations
@@ -13,22 +19,30 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["BUCKET_CELLS", "VertexBuckets"]
+from companion.maps.arrays import unique_sorted
+
+__all__ = ["BUCKET_CELLS", "VertexBuckets", "nearest_others", "knn_pairs"]
 
 BUCKET_CELLS = 16
+# nearest_others scans the index image when at least this share of the vertices' box holds a vertex
+# (a skeleton's cells: 1/40 of a 1024² dungeon mosaic), else it searches buckets.
+_IMAGE_MIN_DENSITY = 1 / 64
 
 
 class VertexBuckets:
-    """Vertices int (V, 2) (row, col) binned in buckets of ``BUCKET_CELLS`` × ``BUCKET_CELLS`` cells."""
+    """Vertices int (V, 2) (row, col) binned in buckets of ``side_cells`` × ``side_cells`` cells."""
 
-    def __init__(self, vertices_rc: np.ndarray) -> None:
+    def __init__(self, vertices_rc: np.ndarray, side_cells: int = BUCKET_CELLS) -> None:
         v = np.ascontiguousarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
         if v.shape[0] == 0:
             raise ValueError("no vertices to index")
+        if side_cells < 1:
+            raise ValueError(f"side_cells must be >= 1, got {side_cells}")
+        self.side_cells = int(side_cells)
         self.origin = v.min(axis=0)
         span = v.max(axis=0) - self.origin
-        self.shape = (int(span[0]) // BUCKET_CELLS + 1, int(span[1]) // BUCKET_CELLS + 1)
-        b = ((v - self.origin) // BUCKET_CELLS) @ np.array([self.shape[1], 1])
+        self.shape = (int(span[0]) // self.side_cells + 1, int(span[1]) // self.side_cells + 1)
+        b = ((v - self.origin) // self.side_cells) @ np.array([self.shape[1], 1])
         self.order = np.argsort(b, kind="stable").astype(np.int64)  # vertex indices by bucket
         self.start = np.searchsorted(b[self.order], np.arange(self.shape[0] * self.shape[1] + 1))
         self.rows = np.ascontiguousarray(v[self.order, 0] - self.origin[0])  # relative to the origin
@@ -47,8 +61,58 @@ class VertexBuckets:
             int(cell[0]) - int(self.origin[0]),
             int(cell[1]) - int(self.origin[1]),
             int(k),
-            BUCKET_CELLS,
+            self.side_cells,
         )
+
+    def nearest_others(self, k: int) -> np.ndarray:
+        """int64 (V, min(k, V - 1)): each vertex's ``k`` nearest other vertices, nearest first (ties: the
+        smaller index first)."""
+        n = self.rows.size
+        out = np.empty((n, max(min(int(k), n - 1), 0)), dtype=np.int64)
+        _all_nearest(
+            self.rows, self.cols, self.order, self.start, self.shape[0], self.shape[1], self.side_cells, out
+        )
+        return out
+
+
+def nearest_others(vertices_rc: np.ndarray, k: int) -> np.ndarray:
+    """int64 (V, min(k, V - 1)): the ``k`` nearest other vertices of each vertex int (V, 2) (row, col),
+    nearest first; among equally near ones the smaller index first (a duplicate of a vertex is its
+    nearest other vertex)."""
+    v = np.ascontiguousarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
+    n = v.shape[0]
+    k = max(min(int(k), n - 1), 0)
+    if k == 0:
+        return np.zeros((n, 0), dtype=np.int64)
+    origin = v.min(axis=0)
+    box = v.max(axis=0) - origin + 1
+    area = int(box[0]) * int(box[1])
+    if n >= area * _IMAGE_MIN_DENSITY:
+        out = np.empty((n, k), dtype=np.int64)
+        rel = v - origin
+        _nearest_in_image(
+            np.ascontiguousarray(rel[:, 0]), np.ascontiguousarray(rel[:, 1]), int(box[0]), int(box[1]), out
+        )
+        return out
+    # Sparse: buckets holding about k vertices each if the vertices were spread evenly, made smaller
+    # while the buckets that hold any vertex hold more than 2k on average (vertices along a few lines),
+    # but never more than 16 buckets a vertex.
+    side = int(np.clip(np.sqrt(k * area / n), 1, max(int(box[0]), int(box[1]))))
+    side_min = max(int(np.ceil(np.sqrt(area / (16 * n)))), 1)
+    rel = v - origin
+    while side > side_min:
+        ids = (rel // side) @ np.array([int(box[1]) // side + 1, 1])
+        if n <= 2 * k * unique_sorted(ids).size:
+            break
+        side = max(side // 2, side_min)
+    return VertexBuckets(v, side).nearest_others(k)
+
+
+def knn_pairs(vertices_rc: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The k-NN graph's vertex pairs (lo, hi), int64, lo < hi, sorted by (lo, hi), each pair once: two
+    vertices are joined when either is among the other's ``k`` nearest (:func:`nearest_others`)."""
+    nbr = nearest_others(vertices_rc, k)
+    return _undirected_pairs(nbr)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -61,16 +125,7 @@ def _visit(b, rows, cols, order, start, r, c, k, best_d, best_i, found):  # type
     """Offer bucket ``b``'s vertices to the sorted best-k lists; returns how many the lists hold."""
     for t in range(start[b], start[b + 1]):
         dr, dc = rows[t] - r, cols[t] - c
-        d, i = dr * dr + dc * dc, order[t]
-        if found == k and not _before(d, i, best_d[k - 1], best_i[k - 1]):
-            continue
-        j = found if found < k else k - 1
-        while j > 0 and _before(d, i, best_d[j - 1], best_i[j - 1]):
-            best_d[j], best_i[j] = best_d[j - 1], best_i[j - 1]
-            j -= 1
-        best_d[j], best_i[j] = d, i
-        if found < k:
-            found += 1
+        found = _offer(dr * dr + dc * dc, order[t], k, best_d, best_i, found)
     return found
 
 
@@ -115,3 +170,119 @@ def _nearest(rows, cols, order, start, n_br, n_bc, r, c, k, side):  # type: igno
                 break
         ring += 1
     return best_i[:found]
+
+
+@numba.njit(cache=True, nogil=True)
+def _all_nearest(rows, cols, order, start, n_br, n_bc, side, out):  # type: ignore[no-untyped-def]
+    """:meth:`VertexBuckets.nearest_others`: each indexed vertex's nearest others into ``out`` (V, k)."""
+    k = out.shape[1]
+    for t in range(rows.size):
+        i = order[t]
+        got = _nearest(rows, cols, order, start, n_br, n_bc, rows[t], cols[t], k + 1, side)
+        q = 0
+        for j in got:
+            if j != i and q < k:
+                out[i, q] = j
+                q += 1
+
+
+@numba.njit(cache=True, nogil=True)
+def _offer(d, j, k, best_d, best_i, found):  # type: ignore[no-untyped-def]
+    """Insert (d, j) into the sorted best-k lists holding ``found`` entries; returns how many they hold."""
+    if found == k and not _before(d, j, best_d[k - 1], best_i[k - 1]):
+        return found
+    q = found if found < k else k - 1
+    while q > 0 and _before(d, j, best_d[q - 1], best_i[q - 1]):
+        best_d[q], best_i[q] = best_d[q - 1], best_i[q - 1]
+        q -= 1
+    best_d[q], best_i[q] = d, j
+    return found + 1 if found < k else found
+
+
+@numba.njit(cache=True, nogil=True)
+def _nearest_in_image(rows, cols, n_r, n_c, out):  # type: ignore[no-untyped-def]
+    """Each vertex's k = out.shape[1] nearest others by square rings of cells around it: ring rho holds the
+    cells at chessboard distance rho, whose vertices are at least rho away, so the scan stops after ring
+    rho once k are found and (rho + 1)² exceeds the k-th squared distance. ``rows``/``cols``: relative to
+    the box (n_r, n_c) that holds them all; cells holding several vertices chain them in index order."""
+    n = rows.size
+    k = out.shape[1]
+    head = np.full(n_r * n_c, -1, dtype=np.int32)  # the smallest vertex index at each cell
+    after = np.full(n, -1, dtype=np.int64)  # the next vertex at the same cell
+    for i in range(n - 1, -1, -1):
+        cell = rows[i] * n_c + cols[i]
+        after[i] = head[cell]
+        head[cell] = i
+    best_d = np.empty(k, dtype=np.int64)
+    best_i = np.empty(k, dtype=np.int64)
+    for i in range(n):
+        r0, c0 = rows[i], cols[i]
+        found = 0
+        rho = 0
+        while True:
+            for r in range(max(r0 - rho, 0), min(r0 + rho, n_r - 1) + 1):
+                dr = r - r0
+                whole_row = r == r0 - rho or r == r0 + rho
+                c = c0 - rho
+                while c <= c0 + rho:
+                    if 0 <= c < n_c:
+                        j = head[r * n_c + c]
+                        while j >= 0:
+                            if j != i:
+                                found = _offer(dr * dr + (c - c0) * (c - c0), j, k, best_d, best_i, found)
+                            j = after[j]
+                    c += 1 if whole_row else 2 * rho  # else only the ring's two ends on this row
+            if found == k and (rho + 1) * (rho + 1) > best_d[k - 1]:
+                break
+            rho += 1
+        for q in range(k):
+            out[i, q] = best_i[q]
+
+
+@numba.njit(cache=True, nogil=True)
+def _undirected_pairs(nbr):  # type: ignore[no-untyped-def]
+    """The pairs {i, j} with j in nbr[i] or i in nbr[j], as (lo, hi) arrays sorted by (lo, hi)."""
+    n, k = nbr.shape
+    # the pairs a larger vertex lists: reverse lists, indexed by the smaller vertex (CSR)
+    count = np.zeros(n + 1, dtype=np.int64)
+    for j in range(n):
+        for q in range(k):
+            i = nbr[j, q]
+            if i < j:
+                count[i + 1] += 1
+    for i in range(n):
+        count[i + 1] += count[i]
+    rev = np.empty(count[n], dtype=np.int64)
+    fill = count[:-1].copy()
+    for j in range(n):
+        for q in range(k):
+            i = nbr[j, q]
+            if i < j:
+                rev[fill[i]] = j
+                fill[i] += 1
+    lo = np.empty(n * k, dtype=np.int64)
+    hi = np.empty(n * k, dtype=np.int64)
+    m = 0
+    his = np.empty(k + n, dtype=np.int64)
+    for i in range(n):
+        h = 0
+        for q in range(k):
+            if nbr[i, q] > i:
+                his[h] = nbr[i, q]
+                h += 1
+        for t in range(count[i], count[i + 1]):
+            his[h] = rev[t]
+            h += 1
+        for a in range(1, h):  # insertion sort: a vertex has few partners
+            x = his[a]
+            b = a
+            while b > 0 and his[b - 1] > x:
+                his[b] = his[b - 1]
+                b -= 1
+            his[b] = x
+        for a in range(h):
+            if a == 0 or his[a] != his[a - 1]:
+                lo[m] = i
+                hi[m] = his[a]
+                m += 1
+    return lo[:m], hi[:m]

@@ -1,6 +1,7 @@
-"""The query join's nearest-vertex look-up on large roadmaps (companion.roadmap.nearby) against brute
-force, and the join it serves: a query on a roadmap of more than a thousand vertices joins a nearest
-visible vertex."""
+"""The nearest-vertex look-ups of companion.roadmap.nearby against brute force: the query join's on large
+roadmaps, and the join it serves (a query on a roadmap of more than a thousand vertices joins a nearest
+visible vertex); every vertex's nearest others and the k-NN graph's pairs, on both of its paths (the
+index image, the buckets)."""
 
 from __future__ import annotations
 
@@ -9,9 +10,10 @@ import pytest
 
 from companion.maps.grid import OccupancyGrid
 from companion.roadmap import graph as graph_module
+from companion.roadmap import nearby
 from companion.roadmap.build import roadmap_from_vertices
 from companion.roadmap.collision import segments_collide
-from companion.roadmap.nearby import BUCKET_CELLS, VertexBuckets
+from companion.roadmap.nearby import BUCKET_CELLS, VertexBuckets, knn_pairs, nearest_others
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -34,6 +36,65 @@ def test_nearest_is_brute_force_with_ties_to_the_smaller_index(seed: int) -> Non
     assert VertexBuckets(v).nearest((0, BUCKET_CELLS - 5), 1).tolist() == [0]
     with pytest.raises(ValueError, match="no vertices"):
         VertexBuckets(np.zeros((0, 2), dtype=int))
+    with pytest.raises(ValueError, match="side_cells"):
+        VertexBuckets(v, 0)
+
+
+def _brute_others(v: np.ndarray, k: int) -> np.ndarray:
+    n = len(v)
+    d2 = ((v[:, None, :] - v[None, :, :]) ** 2).sum(axis=2)
+    np.fill_diagonal(d2, np.iinfo(np.int64).max)  # never a vertex itself
+    index = np.broadcast_to(np.arange(n), d2.shape)
+    return np.lexsort((index, d2), axis=1)[:, : min(k, n - 1)]
+
+
+def _vertex_sets(rng: np.random.Generator):  # type: ignore[no-untyped-def]
+    """Random vertex sets: dense and sparse boxes, duplicates and ties, cells along a few lines."""
+    for _ in range(150):
+        n = int(rng.integers(1, 300))
+        span = int(rng.integers(1, 400))
+        yield rng.integers(0, span, (n, 2)) + rng.integers(-50, 50, 2)
+    for _ in range(20):  # a few long lines in a large box: few buckets hold any vertex
+        t = rng.integers(0, 2000, int(rng.integers(10, 300)))
+        a, b = rng.integers(-3, 4, 2), rng.integers(0, 500, 2)
+        yield np.stack([t * a[0] + b[0], t * a[1] + b[1]], axis=1)
+
+
+@pytest.mark.parametrize("path", ["auto", "image", "buckets"])
+def test_nearest_others_is_brute_force_with_ties_to_the_smaller_index(
+    path: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    if path != "auto":  # every set through one path
+        monkeypatch.setattr(nearby, "_IMAGE_MIN_DENSITY", 0.0 if path == "image" else float("inf"))
+    rng = np.random.default_rng(11)
+    for v in _vertex_sets(rng):
+        k = int(rng.integers(1, 12))
+        want = _brute_others(v, k)
+        got = nearest_others(v, k)
+        assert got.dtype == np.int64 and got.shape == want.shape
+        assert np.array_equal(got, want)
+    assert nearest_others(np.array([[3, 4]]), 6).shape == (1, 0)
+
+
+def test_bucket_sides_do_not_change_the_nearest_others() -> None:
+    rng = np.random.default_rng(12)
+    for v in _vertex_sets(rng):
+        if len(v) < 2:
+            continue
+        k = int(rng.integers(1, 12))
+        got = VertexBuckets(v, int(rng.integers(1, 64))).nearest_others(k)
+        assert np.array_equal(got, _brute_others(v, k))
+
+
+def test_knn_pairs_join_two_vertices_when_either_lists_the_other() -> None:
+    rng = np.random.default_rng(13)
+    for v in _vertex_sets(rng):
+        n, k = len(v), int(rng.integers(1, 12))
+        lo, hi = knn_pairs(v, k)
+        nbr = _brute_others(v, k)
+        want = {(min(i, int(j)), max(i, int(j))) for i in range(n) for j in nbr[i]}
+        assert list(zip(lo.tolist(), hi.tolist(), strict=True)) == sorted(want)  # sorted, each pair once
+        assert (lo < hi).all()
 
 
 def test_a_large_roadmap_joins_a_nearest_visible_vertex() -> None:
