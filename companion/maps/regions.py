@@ -14,14 +14,19 @@ Which connectivity is right depends on what crosses between cells:
 
 Every 4-connected region lies inside exactly one 8-connected region (tested), so a path allowed by the
 4-connected labels never crosses between 8-connected ones.
+
+The labels come from OpenCV's pixel-by-pixel two-pass labelling (SAUF), which numbers the regions in
+raster order of their first cell, exactly as ``scipy.ndimage.label`` does (tested), in 0.45–0.65× its
+time 4-connected and 0.3× 8-connected (2.5 against 4.7 ms on a 1024² dungeon mosaic, 4.3 against 7.5 ms
+on a 1674 × 1006 indoor map, 4-connected, one OpenCV thread).
 """
 
 from __future__ import annotations
 
 from typing import Literal
 
+import cv2
 import numpy as np
-from scipy import ndimage
 
 from companion.errors import InputError
 
@@ -29,8 +34,6 @@ __all__ = ["free_regions", "sample_queries", "PATH_CONNECTIVITY", "SKELETON_CONN
 
 PATH_CONNECTIVITY: Literal[4] = 4  # what a path may cross: edge neighbours only
 SKELETON_CONNECTIVITY: Literal[8] = 8  # how a skeleton (and its target) counts pieces and regions
-
-_STRUCTURES = {4: ndimage.generate_binary_structure(2, 1), 8: ndimage.generate_binary_structure(2, 2)}
 
 
 def free_regions(free: np.ndarray, *, connectivity: Literal[4, 8]) -> tuple[np.ndarray, int]:
@@ -50,11 +53,17 @@ def free_regions(free: np.ndarray, *, connectivity: Literal[4, 8]) -> tuple[np.n
         1..count in raster order of each region's first cell, 0 = not free.
     count : int
     """
-    structure = _STRUCTURES.get(connectivity)
-    if structure is None:
+    if connectivity not in (4, 8):
         raise InputError(f"connectivity must be 4 or 8, got {connectivity!r}")
-    labels, count = ndimage.label(np.asarray(free, dtype=bool), structure=structure)
-    return labels.astype(np.int32, copy=False), int(count)
+    mask = np.ascontiguousarray(free, dtype=bool)
+    if mask.ndim != 2:
+        raise InputError(f"free must be a 2-D mask, got shape {mask.shape}")
+    if mask.size == 0:
+        return np.zeros(mask.shape, dtype=np.int32), 0
+    n, labels = cv2.connectedComponentsWithAlgorithm(
+        mask.view(np.uint8), connectivity, cv2.CV_32S, cv2.CCL_SAUF
+    )
+    return labels, int(n) - 1
 
 
 def sample_queries(

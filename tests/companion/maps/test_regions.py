@@ -100,3 +100,29 @@ def test_query_sampler_edge_cases() -> None:
     assert sample_queries(PINCH, 0, np.random.default_rng(0)) == []
     with pytest.raises(InputError, match=">= 0"):
         sample_queries(PINCH, -1, np.random.default_rng(0))
+
+
+@pytest.mark.parametrize("connectivity", [PATH_CONNECTIVITY, SKELETON_CONNECTIVITY])
+def test_labels_are_scipys_raster_order_numbering(connectivity: int) -> None:
+    """The same labels as scipy.ndimage.label: regions numbered in raster order of their first cell,
+    on OpenCV's one thread and on several (its labelling runs in stripes then)."""
+    import cv2
+    from scipy import ndimage
+
+    rng = np.random.default_rng(connectivity)
+    structure = ndimage.generate_binary_structure(2, 1 if connectivity == 4 else 2)
+    shapes = [(1, 1), (1, 37), (41, 1), (300, 420)] + [tuple(rng.integers(1, 160, 2)) for _ in range(60)]
+    threads = cv2.getNumThreads()
+    try:
+        for use in (1, 2):
+            cv2.setNumThreads(use)
+            for shape in shapes:
+                free = rng.random(shape) < rng.random()
+                want, n = ndimage.label(free, structure=structure)
+                labels, count = free_regions(free, connectivity=connectivity)  # type: ignore[arg-type]
+                assert labels.dtype == np.int32 and count == n
+                assert np.array_equal(labels, want)
+    finally:
+        cv2.setNumThreads(threads)
+    empty, count = free_regions(np.zeros((0, 5), dtype=bool), connectivity=connectivity)  # type: ignore[arg-type]
+    assert empty.shape == (0, 5) and count == 0
