@@ -26,11 +26,12 @@ from __future__ import annotations
 from typing import Literal
 
 import cv2
+import numba
 import numpy as np
 
 from companion.errors import InputError
 
-__all__ = ["free_regions", "sample_queries", "PATH_CONNECTIVITY", "SKELETON_CONNECTIVITY"]
+__all__ = ["free_regions", "region_boxes", "sample_queries", "PATH_CONNECTIVITY", "SKELETON_CONNECTIVITY"]
 
 PATH_CONNECTIVITY: Literal[4] = 4  # what a path may cross: edge neighbours only
 SKELETON_CONNECTIVITY: Literal[8] = 8  # how a skeleton (and its target) counts pieces and regions
@@ -64,6 +65,38 @@ def free_regions(free: np.ndarray, *, connectivity: Literal[4, 8]) -> tuple[np.n
         mask.view(np.uint8), connectivity, cv2.CV_32S, cv2.CCL_SAUF
     )
     return labels, int(n) - 1
+
+
+def region_boxes(labels: np.ndarray, count: int) -> np.ndarray:
+    """The bounding box of each label 1..``count`` of ``labels`` int (H, W): int64 (count + 1, 4) rows
+    (row_start, row_stop, col_start, col_stop), stops exclusive, as ``scipy.ndimage.find_objects``
+    slices them (row 0, for label 0, and labels that hold no cell: all zeros). One compiled pass."""
+    lab = np.ascontiguousarray(labels)
+    if lab.ndim != 2:
+        raise InputError(f"labels must be 2-D, got shape {lab.shape}")
+    return _boxes(lab, int(count))
+
+
+@numba.njit(cache=True, nogil=True)
+def _boxes(labels, count):  # type: ignore[no-untyped-def]
+    h, w = labels.shape
+    out = np.zeros((count + 1, 4), dtype=np.int64)
+    seen = np.zeros(count + 1, dtype=np.bool_)
+    for r in range(h):
+        for c in range(w):
+            k = labels[r, c]
+            if k <= 0 or k > count:
+                continue
+            if not seen[k]:
+                seen[k] = True
+                out[k, 0], out[k, 1], out[k, 2], out[k, 3] = r, r + 1, c, c + 1
+            else:
+                out[k, 1] = r + 1  # rows arrive in order
+                if c < out[k, 2]:
+                    out[k, 2] = c
+                if c + 1 > out[k, 3]:
+                    out[k, 3] = c + 1
+    return out
 
 
 def sample_queries(

@@ -1,43 +1,44 @@
 """Connected components of a roadmap graph: the one component-id function for the package.
 
-:func:`component_ids` labels components with numpy: every round hooks the larger of two different root
-labels met along an edge onto the smaller one, then pointer jumping points every vertex at its root
-(labels only shrink, so no cycles form; a roadmap needs about three rounds at any map size). It beats a
-Python union-find and, on small graphs, scipy's ``connected_components``, whose input validation costs more
-than a 64² roadmap's whole labelling; a graph still unsettled after ``_MAX_ROUNDS`` goes to scipy. Where a set
-must grow edge by edge (Kruskal) in Python, the union-find is scipy's
-:class:`scipy.cluster.hierarchy.DisjointSet`; compiled code (the grid searches' trees, the SkelUnet join)
-uses :func:`companion.maps.cell_search.root`.
+:func:`component_ids` runs a compiled union-find (numba, :func:`companion.maps.cell_search.root`) whose
+root is always the smallest vertex of its set, so each component's id is its smallest vertex: one pass
+over the edges, one over the vertices (0.3 ms for a 1024² roadmap's 90,000 edges, where the numpy
+hooking rounds it replaced took 3–7 ms). Where a set must grow edge by edge (Kruskal) in Python, the
+union-find is scipy's :class:`scipy.cluster.hierarchy.DisjointSet`.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+
+from companion.maps.cell_search import root
 
 __all__ = ["component_ids"]
 
-_MAX_ROUNDS = 16
-
 
 def component_ids(n: int, edges: np.ndarray) -> np.ndarray:
-    """A component id per vertex, int64 (n,): equal ids = connected (each id is a vertex of its component).
+    """A component id per vertex, int64 (n,): equal ids = connected; each id is the smallest vertex of its
+    component.
 
     ``edges`` int (E, 2) of vertex ids in 0..n-1."""
-    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
-    a, b = e[:, 0], e[:, 1]
-    parent = np.arange(n, dtype=np.int64)
-    for _ in range(_MAX_ROUNDS):
-        pa, pb = parent[a], parent[b]
-        differ = pa != pb
-        if not differ.any():
-            return parent
-        np.minimum.at(parent, np.maximum(pa[differ], pb[differ]), np.minimum(pa[differ], pb[differ]))
-        while True:
-            jumped = parent[parent]
-            if np.array_equal(jumped, parent):
-                break
-            parent = jumped
-    adjacency = coo_matrix((np.ones(len(e), dtype=np.int8), (a, b)), shape=(n, n))
-    return connected_components(adjacency, directed=False)[1].astype(np.int64, copy=False)
+    e = np.ascontiguousarray(edges, dtype=np.int64).reshape(-1, 2)
+    if e.size and (e.min() < 0 or e.max() >= n):
+        raise ValueError(f"edge endpoints must lie in 0..{n - 1}")
+    return _smallest_roots(int(n), np.ascontiguousarray(e[:, 0]), np.ascontiguousarray(e[:, 1]))
+
+
+@numba.njit(cache=True, nogil=True)
+def _smallest_roots(n, a, b):  # type: ignore[no-untyped-def]
+    parent = np.arange(n)
+    for k in range(a.size):
+        ra, rb = root(parent, a[k]), root(parent, b[k])
+        if ra < rb:
+            parent[rb] = ra
+        elif rb < ra:
+            parent[ra] = rb
+    # A parent is never larger than its child (links and path halving only point lower), so in increasing
+    # order every vertex's parent already holds its root.
+    for i in range(n):
+        parent[i] = parent[parent[i]]
+    return parent

@@ -7,8 +7,9 @@ roadmap. scipy's KD-tree answers the same question in ~22 µs per call from Pyth
 roadmap query's time; this call takes a few microseconds.
 
 :func:`nearest_others` gives every vertex its k nearest other vertices (the roadmap's k-NN graph,
-:func:`knn_pairs`): on dense vertex sets (skeleton cells) by scanning square rings of cells around each
-vertex in an index image of the vertices' box, on sparse ones through buckets sized to the density.
+:func:`knn_pairs`, and repair's candidate bridges): first by scanning a few square rings of cells
+around each vertex in an index image of the vertices' box, which settles a skeleton's cells; the
+vertices whose nearest lie farther (sparse samples) through buckets sized to the density.
 
 Distances are exact (squared, integer); among equally near vertices the smaller index comes first, in
 every function here (scipy's KD-tree leaves the order of ties unspecified).
@@ -24,9 +25,14 @@ from companion.maps.arrays import unique_sorted
 __all__ = ["BUCKET_CELLS", "VertexBuckets", "nearest_others", "knn_pairs"]
 
 BUCKET_CELLS = 16
-# nearest_others scans the index image when at least this share of the vertices' box holds a vertex
-# (a skeleton's cells: 1/40 of a 1024² dungeon mosaic), else it searches buckets.
-_IMAGE_MIN_DENSITY = 1 / 64
+# nearest_others scans square rings of cells up to this chessboard radius around each vertex in an index
+# image (when the image has at most this many cells a vertex), else it searches buckets.
+_IMAGE_MAX_RING = 6
+_IMAGE_MAX_CELLS_PER_VERTEX = 1024
+# The image is used when the rings settle at least this share of every _IMAGE_PROBE_STEP-th vertex; the
+# few that remain then scan on until settled.
+_IMAGE_MIN_SETTLED = 15 / 16
+_IMAGE_PROBE_STEP = 16
 
 
 class VertexBuckets:
@@ -69,10 +75,18 @@ class VertexBuckets:
         smaller index first)."""
         n = self.rows.size
         out = np.empty((n, max(min(int(k), n - 1), 0)), dtype=np.int64)
-        _all_nearest(
-            self.rows, self.cols, self.order, self.start, self.shape[0], self.shape[1], self.side_cells, out
-        )
+        self.fill(np.arange(n), out)
         return out
+
+    def fill(self, which: np.ndarray, out: np.ndarray) -> None:
+        """Rows ``which`` of ``out`` (V, k): those vertices' k nearest others."""
+        position = np.empty_like(self.order)
+        position[self.order] = np.arange(self.order.size)
+        t = position[which]
+        _some_nearest(
+            self.rows, self.cols, self.order, self.start, self.shape[0], self.shape[1], self.side_cells,
+            which, self.rows[t], self.cols[t], out,
+        )  # fmt: skip
 
 
 def nearest_others(vertices_rc: np.ndarray, k: int) -> np.ndarray:
@@ -85,18 +99,31 @@ def nearest_others(vertices_rc: np.ndarray, k: int) -> np.ndarray:
     if k == 0:
         return np.zeros((n, 0), dtype=np.int64)
     origin = v.min(axis=0)
+    n_r, n_c = (int(x) for x in v.max(axis=0) - origin + 1)
+    out = np.empty((n, k), dtype=np.int64)
+    if n_r * n_c <= _IMAGE_MAX_CELLS_PER_VERTEX * n:
+        rel = v - origin
+        rows, cols = np.ascontiguousarray(rel[:, 0]), np.ascontiguousarray(rel[:, 1])
+        head, after = _index_image(rows, cols, n_r, n_c)
+        probe = np.arange(0, n, _IMAGE_PROBE_STEP)
+        settled = _scan_rings(head, after, rows, cols, n_c, _IMAGE_MAX_RING, probe, out)
+        if settled.mean() >= _IMAGE_MIN_SETTLED:  # close together: the image settles (nearly) all
+            every = np.arange(n)
+            rest = every[_scan_rings(head, after, rows, cols, n_c, _IMAGE_MAX_RING, every, out) == 0]
+            _scan_rings(head, after, rows, cols, n_c, max(n_r, n_c), rest, out)  # the few far ones
+            return out
+    _buckets_for(v, k).fill(np.arange(n), out)
+    return out
+
+
+def _buckets_for(v: np.ndarray, k: int) -> VertexBuckets:
+    """Buckets holding about k vertices each if the vertices were spread evenly, made smaller while the
+    buckets that hold any vertex hold more than 2k on average (vertices along a few lines), but never
+    more than 16 buckets a vertex."""
+    n = v.shape[0]
+    origin = v.min(axis=0)
     box = v.max(axis=0) - origin + 1
     area = int(box[0]) * int(box[1])
-    if n >= area * _IMAGE_MIN_DENSITY:
-        out = np.empty((n, k), dtype=np.int64)
-        rel = v - origin
-        _nearest_in_image(
-            np.ascontiguousarray(rel[:, 0]), np.ascontiguousarray(rel[:, 1]), int(box[0]), int(box[1]), out
-        )
-        return out
-    # Sparse: buckets holding about k vertices each if the vertices were spread evenly, made smaller
-    # while the buckets that hold any vertex hold more than 2k on average (vertices along a few lines),
-    # but never more than 16 buckets a vertex.
     side = int(np.clip(np.sqrt(k * area / n), 1, max(int(box[0]), int(box[1]))))
     side_min = max(int(np.ceil(np.sqrt(area / (16 * n)))), 1)
     rel = v - origin
@@ -105,7 +132,7 @@ def nearest_others(vertices_rc: np.ndarray, k: int) -> np.ndarray:
         if n <= 2 * k * unique_sorted(ids).size:
             break
         side = max(side // 2, side_min)
-    return VertexBuckets(v, side).nearest_others(k)
+    return VertexBuckets(v, side)
 
 
 def knn_pairs(vertices_rc: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -173,17 +200,18 @@ def _nearest(rows, cols, order, start, n_br, n_bc, r, c, k, side):  # type: igno
 
 
 @numba.njit(cache=True, nogil=True)
-def _all_nearest(rows, cols, order, start, n_br, n_bc, side, out):  # type: ignore[no-untyped-def]
-    """:meth:`VertexBuckets.nearest_others`: each indexed vertex's nearest others into ``out`` (V, k)."""
+def _some_nearest(rows, cols, order, start, n_br, n_bc, side, which, at_r, at_c, out):  # type: ignore[no-untyped-def]
+    """Rows ``which`` of ``out`` (V, k): those vertices' (at ``at_r``, ``at_c`` relative to the index)
+    nearest others, by the bucket search."""
     k = out.shape[1]
-    for t in range(rows.size):
-        i = order[t]
-        got = _nearest(rows, cols, order, start, n_br, n_bc, rows[t], cols[t], k + 1, side)
-        q = 0
+    for q in range(which.size):
+        i = which[q]
+        got = _nearest(rows, cols, order, start, n_br, n_bc, at_r[q], at_c[q], k + 1, side)
+        m = 0
         for j in got:
-            if j != i and q < k:
-                out[i, q] = j
-                q += 1
+            if j != i and m < k:
+                out[i, m] = j
+                m += 1
 
 
 @numba.njit(cache=True, nogil=True)
@@ -200,26 +228,37 @@ def _offer(d, j, k, best_d, best_i, found):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True, nogil=True)
-def _nearest_in_image(rows, cols, n_r, n_c, out):  # type: ignore[no-untyped-def]
-    """Each vertex's k = out.shape[1] nearest others by square rings of cells around it: ring rho holds the
-    cells at chessboard distance rho, whose vertices are at least rho away, so the scan stops after ring
-    rho once k are found and (rho + 1)² exceeds the k-th squared distance. ``rows``/``cols``: relative to
-    the box (n_r, n_c) that holds them all; cells holding several vertices chain them in index order."""
-    n = rows.size
-    k = out.shape[1]
-    head = np.full(n_r * n_c, -1, dtype=np.int32)  # the smallest vertex index at each cell
-    after = np.full(n, -1, dtype=np.int64)  # the next vertex at the same cell
-    for i in range(n - 1, -1, -1):
+def _index_image(rows, cols, n_r, n_c):  # type: ignore[no-untyped-def]
+    """The vertices (``rows``/``cols`` relative to their box (n_r, n_c)) as an image: (head int32
+    (n_r * n_c,), the smallest vertex index at each cell or -1; after int64 (V,), the next vertex at the
+    same cell or -1)."""
+    head = np.full(n_r * n_c, -1, dtype=np.int32)
+    after = np.full(rows.size, -1, dtype=np.int64)
+    for i in range(rows.size - 1, -1, -1):
         cell = rows[i] * n_c + cols[i]
         after[i] = head[cell]
         head[cell] = i
+    return head, after
+
+
+@numba.njit(cache=True, nogil=True)
+def _scan_rings(head, after, rows, cols, n_c, max_ring, which, out):  # type: ignore[no-untyped-def]
+    """The k = out.shape[1] nearest others of the vertices ``which``, by square rings of cells around each
+    in the image (:func:`_index_image`). Ring rho holds the cells at chessboard distance rho, whose
+    vertices are at least rho away, so a vertex is settled after ring rho once k are found and
+    (rho + 1)² exceeds the k-th squared distance (or the rings cover the box). Returns uint8
+    (len(which),): 1 where settled within ``max_ring`` rings (its row of ``out`` written)."""
+    n_r = head.size // n_c
+    k = out.shape[1]
+    settled = np.zeros(which.size, dtype=np.uint8)
     best_d = np.empty(k, dtype=np.int64)
     best_i = np.empty(k, dtype=np.int64)
-    for i in range(n):
+    for q in range(which.size):
+        i = which[q]
         r0, c0 = rows[i], cols[i]
+        whole_box = max(r0, n_r - 1 - r0, c0, n_c - 1 - c0)  # the ring that reaches the box's far corner
         found = 0
-        rho = 0
-        while True:
+        for rho in range(max_ring + 1):
             for r in range(max(r0 - rho, 0), min(r0 + rho, n_r - 1) + 1):
                 dr = r - r0
                 whole_row = r == r0 - rho or r == r0 + rho
@@ -232,11 +271,12 @@ def _nearest_in_image(rows, cols, n_r, n_c, out):  # type: ignore[no-untyped-def
                                 found = _offer(dr * dr + (c - c0) * (c - c0), j, k, best_d, best_i, found)
                             j = after[j]
                     c += 1 if whole_row else 2 * rho  # else only the ring's two ends on this row
-            if found == k and (rho + 1) * (rho + 1) > best_d[k - 1]:
+            if found == k and ((rho + 1) * (rho + 1) > best_d[k - 1] or rho >= whole_box):
+                settled[q] = 1
+                for m in range(k):
+                    out[i, m] = best_i[m]
                 break
-            rho += 1
-        for q in range(k):
-            out[i, q] = best_i[q]
+    return settled
 
 
 @numba.njit(cache=True, nogil=True)

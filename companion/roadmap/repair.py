@@ -1,28 +1,29 @@
 """Roadmap repair, beyond the paper: a learned skeleton breaks, so join what it broke.
 
 Wherever a free region holds more than one roadmap component, the components are joined: first by the
-shortest collision-free straight bridges between their vertices (Kruskal over candidate pairs from a KD-tree,
-shortest first), then, for components that no straight segment can join (around a corner), by grid paths
-whose cells become vertices, in Borůvka rounds: one multi-source shortest-path pass
+shortest collision-free straight bridges between their vertices (Kruskal over candidate pairs, each vertex
+with its nearest others, :func:`companion.roadmap.nearby.nearest_others`; shortest first), then, for
+components that no straight segment can join (around a corner), by grid paths whose cells become
+vertices, in Borůvka rounds: one multi-source shortest-path pass
 (:func:`companion.maps.gridpaths.spanning_paths`, 8-connected, no corner cutting) within a box around the
 components but the largest gives each cell its nearest vertex, and every component takes its cheapest
 contact with another's front; the box grows when a component finds none in it (or a round joins nothing).
-A free region without any vertex gets
-one at its most open cell (the maximum of the distance transform). Afterwards every free region holds
-exactly one component, so every query whose start and goal share a free region has a path.
+A free region without any vertex gets one at its most open cell (the maximum of the distance transform).
+Afterwards every free region holds exactly one component, so every query whose start and goal share a
+free region has a path.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 from scipy.cluster.hierarchy import DisjointSet
-from scipy.spatial import cKDTree
 
 from companion.maps.arrays import unique_sorted
 from companion.maps.gridpaths import spanning_paths
+from companion.maps.regions import region_boxes
 from companion.roadmap.collision import segments_collide
 from companion.roadmap.components import component_ids
+from companion.roadmap.nearby import nearest_others
 
 __all__ = ["repair_roadmap"]
 
@@ -60,8 +61,9 @@ def repair_roadmap(
     present = np.zeros(n_regions + 1, dtype=bool)
     present[region_of] = True
     missing = np.flatnonzero(~present[1:]) + 1
-    boxes = ndimage.find_objects(labels)  # the bounding box of each region
+    boxes = None  # the regions' bounding boxes, computed when needed
     if missing.size:
+        boxes = region_boxes(labels, n_regions)
         best = _most_open_cells(free, labels, missing, boxes)
         v_arr = np.concatenate([v_arr, best])
         region_of = labels[v_arr[:, 0], v_arr[:, 1]]
@@ -73,6 +75,8 @@ def repair_roadmap(
     broken = regions[per_region > 1]
     if broken.size == 0:
         return v_arr, e_arr, report
+    if boxes is None:
+        boxes = region_boxes(labels, n_regions)
     new_labels: list[int] = []  # the component label of each grid-bridge vertex, in id order
     new_edges: list[tuple[int, int]] = []
     vertex_at = np.full(free.shape, -1, dtype=np.int64)  # vertex id of each cell, -1 for none
@@ -86,13 +90,13 @@ def repair_roadmap(
     for region, i0, i1 in zip(broken.tolist(), first.tolist(), last.tolist(), strict=True):
         idx = by_region[i0:i1]
         # Candidate straight bridges: each vertex to its nearest vertices of the region in other components.
-        kk = min(_CANDIDATES_PER_VERTEX + 1, idx.size)
-        d, nb = cKDTree(v_arr[idx]).query(v_arr[idx], k=kk)
-        src = np.repeat(idx, kk)
+        nb = nearest_others(v_arr[idx], _CANDIDATES_PER_VERTEX)
+        src = np.repeat(idx, nb.shape[1])
         dst = idx[nb.reshape(-1)]
-        dd = d.reshape(-1)
         cross = comp[src] != comp[dst]
-        src, dst, dd = src[cross], dst[cross], dd[cross]
+        src, dst = src[cross], dst[cross]
+        step = v_arr[src] - v_arr[dst]
+        dd = np.sqrt((step * step).sum(axis=1).astype(np.float64))
         order = np.argsort(dd, kind="stable")
         src, dst = src[order], dst[order]
         ok = ~segments_collide(occupied, xy[src], xy[dst]) if src.size else np.zeros(0, dtype=bool)
@@ -110,8 +114,9 @@ def repair_roadmap(
         roots = _roots(joined, names, region_labels)
         if np.all(roots == roots[0]):
             continue
-        box = boxes[region - 1]
-        rs, cs = box[0].start, box[1].start
+        r0, r1, c0, c1 = boxes[region].tolist()
+        box = (slice(r0, r1), slice(c0, c1))
+        rs, cs = r0, c0
         in_region = labels[box] == region
         local = v_arr[idx] - (rs, cs)
         radius = _BRIDGE_RADIUS_PX
@@ -183,7 +188,7 @@ def _bridge_domain(
 
 
 def _most_open_cells(
-    free: np.ndarray, labels: np.ndarray, regions: np.ndarray, boxes: list[tuple[slice, slice] | None]
+    free: np.ndarray, labels: np.ndarray, regions: np.ndarray, boxes: np.ndarray
 ) -> np.ndarray:
     """The cell of each region farthest from every non-free cell (Euclidean), the first in raster order
     among equals: int (len(regions), 2).
@@ -197,9 +202,9 @@ def _most_open_cells(
     h, w = free.shape
     out = np.zeros((len(regions), 2), dtype=np.int64)
     for i, region in enumerate(regions.tolist()):
-        rows, cols = boxes[region - 1]
-        r0, c0 = max(rows.start - 1, 0), max(cols.start - 1, 0)
-        box = (slice(r0, min(rows.stop + 1, h)), slice(c0, min(cols.stop + 1, w)))
+        rows_start, rows_stop, cols_start, cols_stop = boxes[region].tolist()
+        r0, c0 = max(rows_start - 1, 0), max(cols_start - 1, 0)
+        box = (slice(r0, min(rows_stop + 1, h)), slice(c0, min(cols_stop + 1, w)))
         # OpenCV's exact (Felzenszwalb) transform, float32, the same values as on the whole map.
         dist = cv2.distanceTransform(
             np.ascontiguousarray(free[box]).view(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE

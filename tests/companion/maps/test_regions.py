@@ -11,6 +11,7 @@ from companion.maps.regions import (
     PATH_CONNECTIVITY,
     SKELETON_CONNECTIVITY,
     free_regions,
+    region_boxes,
     sample_queries,
 )
 from companion.roadmap.collision import segments_collide
@@ -126,3 +127,23 @@ def test_labels_are_scipys_raster_order_numbering(connectivity: int) -> None:
         cv2.setNumThreads(threads)
     empty, count = free_regions(np.zeros((0, 5), dtype=bool), connectivity=connectivity)  # type: ignore[arg-type]
     assert empty.shape == (0, 5) and count == 0
+
+
+def test_region_boxes_are_find_objects_boxes() -> None:
+    from scipy import ndimage
+
+    rng = np.random.default_rng(9)
+    for _ in range(80):
+        free = rng.random(tuple(rng.integers(1, 120, 2))) < rng.random()
+        labels, n = free_regions(free, connectivity=PATH_CONNECTIVITY)
+        boxes = region_boxes(labels, n)
+        assert boxes.shape == (n + 1, 4) and (boxes[0] == 0).all()
+        for k, sl in enumerate(ndimage.find_objects(labels), start=1):
+            assert tuple(boxes[k]) == (sl[0].start, sl[0].stop, sl[1].start, sl[1].stop)
+    # a label with no cell (count larger than the labels hold) has an empty box
+    assert region_boxes(np.array([[0, 2]], dtype=np.int32), 3).tolist() == [
+        [0] * 4,
+        [0] * 4,
+        [0, 1, 1, 2],
+        [0] * 4,
+    ]

@@ -7,7 +7,6 @@ import pytest
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from companion.roadmap import components
 from companion.roadmap.components import component_ids
 
 
@@ -25,13 +24,17 @@ def test_hand_built_graphs() -> None:
     assert component_ids(3, np.zeros((0, 2), dtype=np.int64)).tolist() == [0, 1, 2]
 
 
-@pytest.mark.parametrize("max_rounds", [16, 0])  # 0: every graph takes the scipy fallback
-def test_same_partition_as_scipy(monkeypatch: pytest.MonkeyPatch, max_rounds: int) -> None:
-    monkeypatch.setattr(components, "_MAX_ROUNDS", max_rounds)
+def test_same_partition_as_scipy_and_the_smallest_vertex_as_id() -> None:
     rng = np.random.default_rng(3)
-    for n, m in ((1, 0), (50, 20), (300, 280), (2000, 1900)):
+    for n, m in ((1, 0), (50, 20), (300, 280), (2000, 1900), (5000, 12000)):
         edges = rng.integers(0, n, size=(m, 2))
         ref = connected_components(
             coo_matrix((np.ones(m), (edges[:, 0], edges[:, 1])), shape=(n, n)), directed=False
         )[1]
-        assert _same_partition(component_ids(n, edges), ref)
+        ids = component_ids(n, edges)
+        assert _same_partition(ids, ref)
+        smallest = np.full(ref.max() + 1, n)
+        np.minimum.at(smallest, ref, np.arange(n))
+        assert np.array_equal(ids, smallest[ref])
+    with pytest.raises(ValueError, match="edge endpoints"):
+        component_ids(3, np.array([[0, 3]]))
