@@ -20,6 +20,7 @@ from __future__ import annotations
 from typing import Any
 
 import cv2
+import numba
 import numpy as np
 
 from companion.maps.grid import PAPER_CELLS_PER_M
@@ -64,8 +65,9 @@ def model_input(obstacle: np.ndarray, arch: Any) -> np.ndarray:
             np.subtract(1.0, free, out=plane)
         else:
             for i in range(n):
-                np.minimum(_ring_distance(ring[i], name), CLIP_CELLS, out=plane[i])
-            plane *= 1.0 / CELLS_PER_METRE
+                _clip_scale(
+                    _ring_distance(ring[i], name, clipped=True), CLIP_CELLS, 1.0 / CELLS_PER_METRE, plane[i]
+                )
     return out
 
 
@@ -82,7 +84,24 @@ def max_wall_distance_cells(obstacle: np.ndarray) -> int:
     return int(max((wall_distance_cells(m == 0).max(initial=0) for m in obstacle), default=0))
 
 
-def _ring_distance(ring: np.ndarray, name: str) -> np.ndarray:
-    """The distance transform of a ringed free mask uint8 (H + 2, W + 2), cropped to (H, W)."""
-    metric = cv2.DIST_L1 if name == "dist_l1" else cv2.DIST_C
-    return cv2.distanceTransform(ring, metric, 3)[1:-1, 1:-1]
+def _ring_distance(ring: np.ndarray, name: str, *, clipped: bool = False) -> np.ndarray:
+    """The distance transform of a ringed free mask uint8 (H + 2, W + 2), cropped to (H, W): float32, or
+    with ``clipped`` whatever is exact up to ``CLIP_CELLS`` (the city-block one as OpenCV's uint8 variant,
+    which saturates at 255 and takes ~0.7× the float one's time)."""
+    if name == "dist_l1":
+        kind = cv2.CV_8U if clipped else cv2.CV_32F
+        return cv2.distanceTransform(ring, cv2.DIST_L1, 3, dstType=kind)[1:-1, 1:-1]
+    return cv2.distanceTransform(ring, cv2.DIST_C, 3)[1:-1, 1:-1]
+
+
+@numba.njit(cache=True, nogil=True)
+def _clip_scale(dist, clip, scale, out):  # type: ignore[no-untyped-def]
+    """out[...] = min(dist, clip) * scale, float32, in one pass (numpy's minimum then multiply: 3-5× the
+    time)."""
+    h, w = dist.shape
+    c = dist.dtype.type(clip)
+    f = np.float32(scale)
+    for r in range(h):
+        for k in range(w):
+            x = dist[r, k]
+            out[r, k] = np.float32(x if x < c else c) * f

@@ -57,6 +57,24 @@ def test_distances_are_clipped() -> None:
     assert dist.max() == CLIP_CELLS / CELLS_PER_METRE
 
 
+def test_distance_planes_are_the_float_transforms_clipped() -> None:
+    """The planes (the city-block one from OpenCV's uint8 transform, saturating at 255) equal the float
+    transforms clipped, also where the free space is wider than 255 cells."""
+    from companion.skeleton.features import wall_distance_cells
+
+    rng = np.random.default_rng(4)
+    maps = [
+        rng.random(tuple(rng.integers(1, 200, 2))) < p for p in (0.0, 0.02, 0.3, 0.7, 1.0) for _ in range(4)
+    ]
+    maps.append(np.zeros((600, 700), dtype=bool))  # the centre is 300 cells from the edge
+    names = ("dist_l1", "dist_chessboard")
+    for obstacle in maps:
+        planes = model_input(obstacle[None], _Arch(names))[0]
+        for name, plane in zip(names, planes, strict=True):
+            want = np.minimum(wall_distance_cells(~obstacle, name), CLIP_CELLS) / np.float32(CELLS_PER_METRE)
+            assert plane.dtype == np.float32 and np.array_equal(plane, want.astype(np.float32))
+
+
 def test_arch_inputs_set_the_stem() -> None:
     two = FoldUnetArch(name="two", widths=(16, 16), convs=(0, 1), inputs=("free", "dist_l1"))
     one = FoldUnetArch(name="one", widths=(16, 16), convs=(0, 1))
