@@ -10,15 +10,21 @@ Method: for each segment, sweep the columns (or rows, for steep segments) its x-
 column the segment's y-range spans at most one cell height, so at most three rows can be touched, and
 their indices come from exact floor/ceil divisions. Work is proportional to the segment's length (a
 collision check stops at the first blocked cell); one compiled walk (:func:`_walk`) serves every
-function here.
+function here. :func:`segments_collide` on many segments first reads a summed-area table of the blocked
+cells over the box that holds a segment's cells and walks only the segments whose box holds one.
 """
 
 from __future__ import annotations
 
+import cv2
 import numba
 import numpy as np
 
 __all__ = ["first_free_segment", "segments_collide", "segments_min", "touched_cells", "touched_cells_flat"]
+
+# segments_collide builds a summed-area table of the blocked cells when it checks at least one segment per
+# this many cells (the table costs about a cell's worth of a walk).
+_SEGMENTS_FOR_BOXES = 128
 
 
 def _to_doubled(points: np.ndarray) -> np.ndarray:
@@ -81,7 +87,8 @@ def _room(a, b):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True, nogil=True)
-def _collide(blocked, a, b):  # type: ignore[no-untyped-def]
+def _collide(blocked, boxes, a, b):  # type: ignore[no-untyped-def]
+    """``boxes``: the blocked cells' summed-area table (H + 1, W + 1), or empty (walk every segment)."""
     h, w = blocked.shape
     n = a.shape[0]
     out = np.zeros(n, dtype=np.bool_)
@@ -89,6 +96,20 @@ def _collide(blocked, a, b):  # type: ignore[no-untyped-def]
     rows = np.empty(room, dtype=np.int64)
     cols = np.empty(room, dtype=np.int64)
     for i in range(n):
+        if boxes.shape[0]:
+            # The walk's cells lie in the box of columns ceil((x_min - 1) / 2) .. floor((x_max + 1) / 2)
+            # and the rows alike (doubled coordinates); inside the map and free of blocked cells: clear.
+            c_lo, c_hi = -((1 - min(a[i, 0], b[i, 0])) // 2), (max(a[i, 0], b[i, 0]) + 1) // 2
+            r_lo, r_hi = -((1 - min(a[i, 1], b[i, 1])) // 2), (max(a[i, 1], b[i, 1]) + 1) // 2
+            if r_lo >= 0 and c_lo >= 0 and r_hi < h and c_hi < w:
+                inside = (
+                    boxes[r_hi + 1, c_hi + 1]
+                    - boxes[r_lo, c_hi + 1]
+                    - boxes[r_hi + 1, c_lo]
+                    + boxes[r_lo, c_lo]
+                )
+                if inside == 0:
+                    continue
         m = _walk(a[i, 0], a[i, 1], b[i, 0], b[i, 1], rows, cols)
         for j in range(m):
             r, c = rows[j], cols[j]
@@ -170,7 +191,14 @@ def segments_collide(blocked: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.
     ndarray of bool, shape (N,)
     """
     a, b = _endpoints(p0, p1)
-    return _collide(np.asarray(blocked, dtype=bool), a, b)
+    blocked = np.ascontiguousarray(blocked, dtype=bool)
+    if blocked.size and a.shape[0] * _SEGMENTS_FOR_BOXES >= blocked.size:
+        # Many segments (a roadmap's k-NN edges): a summed-area table of the blocked cells clears in O(1)
+        # every segment whose cells' bounding box holds none (all but ~1 % of a skeleton's edges).
+        boxes = cv2.integral(blocked.view(np.uint8), sdepth=cv2.CV_32S)
+    else:
+        boxes = np.zeros((0, 0), dtype=np.int32)
+    return _collide(blocked, boxes, a, b)
 
 
 def first_free_segment(blocked: np.ndarray, start_xy: tuple[int, int], ends_xy: np.ndarray) -> int:

@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+from companion.roadmap import collision
 from companion.roadmap.collision import first_free_segment, segments_collide, touched_cells
 from tests.companion.roadmap.supercover import supercover, walk_collides
 
@@ -47,6 +48,25 @@ def test_kernel_matches_supercover_walk_on_random_segments(seed):
     assert 0.2 < fast.mean() < 0.95  # both outcomes well represented
     np.testing.assert_array_equal(fast, ref)
     np.testing.assert_array_equal(one_by_one, ref)
+
+
+@pytest.mark.parametrize("density", [0.0, 0.003, 0.03])
+def test_the_box_check_of_many_segments_changes_nothing(density, monkeypatch):
+    """Many segments on sparse maps, ends on the map's edge and half a cell past it (touching cells off
+    the map): with the summed-area table (many segments) and without it (one at a time, or the table
+    turned off), the same answers as the supercover walk."""
+    rng = np.random.default_rng(int(density * 1000))
+    h, w = 37, 29
+    blocked = rng.random((h, w)) < density
+    n = 4000
+    assert n * collision._SEGMENTS_FOR_BOXES >= h * w  # the table is used
+    p0 = np.stack([rng.integers(-1, 2 * w, n), rng.integers(-1, 2 * h, n)], axis=1) / 2.0
+    p1 = np.clip(p0 + rng.integers(-10, 11, size=(n, 2)) / 2.0, -0.5, [w - 0.5, h - 0.5])
+    ref = np.array([walk_collides(blocked, tuple(a), tuple(b)) for a, b in zip(p0, p1, strict=True)])
+    assert 0.05 < ref.mean() < 0.95
+    np.testing.assert_array_equal(segments_collide(blocked, p0, p1), ref)
+    monkeypatch.setattr(collision, "_SEGMENTS_FOR_BOXES", 0)  # never the table
+    np.testing.assert_array_equal(segments_collide(blocked, p0, p1), ref)
 
 
 def test_touched_cells_equal_supercover_sets():
