@@ -114,9 +114,8 @@ def repair_roadmap(
         roots = _roots(joined, names, region_labels)
         if np.all(roots == roots[0]):
             continue
-        r0, r1, c0, c1 = boxes[region].tolist()
-        box = (slice(r0, r1), slice(c0, c1))
-        rs, cs = r0, c0
+        rs, r_stop, cs, c_stop = boxes[region].tolist()
+        box = (slice(rs, r_stop), slice(cs, c_stop))
         in_region = labels[box] == region
         local = v_arr[idx] - (rs, cs)
         radius = _BRIDGE_RADIUS_PX
