@@ -23,7 +23,7 @@ import numpy as np
 __all__ = ["first_free_segment", "segments_collide", "segments_min", "touched_cells", "touched_cells_flat"]
 
 # segments_collide builds a summed-area table of the blocked cells when it checks at least one segment per
-# this many cells (the table costs about a cell's worth of a walk).
+# this many cells (at 1024²: the table 0.44 ms, a walk ~80 ns a segment, so it pays from ~1 per 200 cells).
 _SEGMENTS_FOR_BOXES = 128
 
 
@@ -194,7 +194,7 @@ def segments_collide(blocked: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.
     blocked = np.ascontiguousarray(blocked, dtype=bool)
     if blocked.size and a.shape[0] * _SEGMENTS_FOR_BOXES >= blocked.size:
         # Many segments (a roadmap's k-NN edges): a summed-area table of the blocked cells clears in O(1)
-        # every segment whose cells' bounding box holds none (all but ~1 % of a skeleton's edges).
+        # every segment whose cells' bounding box holds none (all but 0.3–0.6 % of a skeleton's edges).
         boxes = cv2.integral(blocked.view(np.uint8), sdepth=cv2.CV_32S)
     else:
         boxes = np.zeros((0, 0), dtype=np.int32)

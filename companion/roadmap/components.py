@@ -2,9 +2,9 @@
 
 :func:`component_ids` runs a compiled union-find (numba, :func:`companion.maps.cell_search.root`) whose
 root is always the smallest vertex of its set, so each component's id is its smallest vertex: one pass
-over the edges, one over the vertices (0.3 ms for a 1024² roadmap's 90,000 edges, where the numpy
-hooking rounds it replaced took 3–7 ms). Where a set must grow edge by edge (Kruskal) in Python, the
-union-find is scipy's :class:`scipy.cluster.hierarchy.DisjointSet`.
+over the edges, one over the vertices (0.8 ms for a 1024² Zhang-Suen roadmap's 89,000 edges, where the
+numpy hooking rounds it replaced took 3.4 ms, same run). Where a set must grow edge by edge (Kruskal) in
+Python, the union-find is scipy's :class:`scipy.cluster.hierarchy.DisjointSet`.
 """
 
 from __future__ import annotations

@@ -108,8 +108,9 @@ def nearest_others(vertices_rc: np.ndarray, k: int) -> np.ndarray:
         probe = np.arange(0, n, _IMAGE_PROBE_STEP)
         settled = _scan_rings(head, after, rows, cols, n_c, _IMAGE_MAX_RING, probe, out)
         if settled.mean() >= _IMAGE_MIN_SETTLED:  # close together: the image settles (nearly) all
-            every = np.arange(n)
-            rest = every[_scan_rings(head, after, rows, cols, n_c, _IMAGE_MAX_RING, every, out) == 0]
+            others = np.flatnonzero(np.arange(n) % _IMAGE_PROBE_STEP)  # the vertices the probe left
+            done = _scan_rings(head, after, rows, cols, n_c, _IMAGE_MAX_RING, others, out)
+            rest = np.concatenate([probe[settled == 0], others[done == 0]])
             _scan_rings(head, after, rows, cols, n_c, max(n_r, n_c), rest, out)  # the few far ones
             return out
     _buckets_for(v, k).fill(np.arange(n), out)
