@@ -15,6 +15,7 @@ free region has a path.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from scipy.cluster.hierarchy import DisjointSet
 
@@ -31,6 +32,7 @@ _CANDIDATES_PER_VERTEX = 8
 # Grid bridges are first searched within this many cells of the components to be joined (doubled while a
 # component finds no other within it): a bridge is short next to the region it crosses.
 _BRIDGE_RADIUS_PX = 32
+_SPECK_BOX_CELLS = 64  # a free region whose box grown by one cell holds at most this many is a speck
 
 
 def repair_roadmap(
@@ -79,6 +81,7 @@ def repair_roadmap(
         boxes = region_boxes(labels, n_regions)
     new_labels: list[int] = []  # the component label of each grid-bridge vertex, in id order
     new_edges: list[tuple[int, int]] = []
+    path_steps: list[np.ndarray] = []  # the grid bridges' steps (vertex id pairs)
     vertex_at = np.full(free.shape, -1, dtype=np.int64)  # vertex id of each cell, -1 for none
     vertex_at[v_arr[:, 0], v_arr[:, 1]] = np.arange(len(v_arr))
     added: list[np.ndarray] = []  # grid-bridge cells that became vertices, in id order
@@ -125,32 +128,35 @@ def repair_roadmap(
             before = unique_sorted(roots).size
             minor = unique_sorted(roots[inside]).size - 1  # the components that have to reach another
             paths = spanning_paths(passable, local[inside], roots[inside], links="nearest")
+            round_local, round_labels = [local], [region_labels]  # joined once after the round
             for path in paths:
                 cells = path + (rs, cs)
                 ids = vertex_at[cells[:, 0], cells[:, 1]]
                 new = ids < 0  # the ends are vertices; inner cells may be earlier bridges' cells
-                ids[new] = n_vertices + np.arange(int(new.sum()))
-                n_vertices += int(new.sum())
+                n_new = int(new.sum())
+                ids[new] = n_vertices + np.arange(n_new)
+                n_vertices += n_new
                 vertex_at[cells[new, 0], cells[new, 1]] = ids[new]
                 added.append(cells[new])
                 ends = [
                     int(comp[i]) if i < len(comp) else new_labels[i - len(comp)] for i in (ids[0], ids[-1])
                 ]
                 joined.merge(*ends)
-                new_labels.extend([ends[0]] * int(new.sum()))
-                region_labels = np.concatenate([region_labels, np.full(int(new.sum()), ends[0])])
-                local = np.concatenate([local, path[new]])
-                report["grid_bridge_vertices"] += int(new.sum())
-                steps = np.sort(np.stack([ids[:-1], ids[1:]], axis=1), axis=1)
-                new_edges.extend((a, b) for a, b in steps.tolist())
+                new_labels.extend([ends[0]] * n_new)
+                round_labels.append(np.full(n_new, ends[0], dtype=region_labels.dtype))
+                round_local.append(path[new])
+                report["grid_bridge_vertices"] += n_new
+                path_steps.append(np.stack([ids[:-1], ids[1:]], axis=1))
                 report["grid_bridges"] += 1
+            local, region_labels = np.concatenate(round_local), np.concatenate(round_labels)
             roots = _roots(joined, names, region_labels)
             after = unique_sorted(roots).size
             if after == 1 or (whole and after == before):
                 break
             if len(paths) < minor or after == before:  # some found no other within reach: farther
                 radius *= 2
-    all_edges = np.concatenate([e_arr, np.asarray(new_edges, dtype=np.int64).reshape(-1, 2)])
+    steps = np.sort(np.concatenate(path_steps), axis=1) if path_steps else np.zeros((0, 2), dtype=np.int64)
+    all_edges = np.concatenate([e_arr, np.asarray(new_edges, dtype=np.int64).reshape(-1, 2), steps])
     v_all = np.concatenate([v_arr, *added]) if added else v_arr
     key = unique_sorted(all_edges[:, 0] * len(v_all) + all_edges[:, 1])
     return v_all, np.stack([key // len(v_all), key % len(v_all)], axis=1), report
@@ -195,12 +201,22 @@ def _most_open_cells(
     Each region's distances come from its bounding box grown by one cell: walking from a region cell
     along its row or column stays in the region up to a non-free cell inside that box (or the map's
     edge, beyond which nothing lies), and that cell is at least as near as any non-free cell outside it.
+    Specks (a grown box of at most ``_SPECK_BOX_CELLS`` cells, as a scanned map's noise leaves by the
+    thousand) are measured in one compiled pass over their boxes, exactly (squared distances in
+    integers); the others by OpenCV's exact transform of their box.
     """
     import cv2
 
     h, w = free.shape
     out = np.zeros((len(regions), 2), dtype=np.int64)
-    for i, region in enumerate(regions.tolist()):
+    grown = boxes[regions]
+    rows = np.minimum(grown[:, 1] + 1, h) - np.maximum(grown[:, 0] - 1, 0)
+    cols = np.minimum(grown[:, 3] + 1, w) - np.maximum(grown[:, 2] - 1, 0)
+    speck = rows * cols <= _SPECK_BOX_CELLS
+    if speck.any():
+        out[speck] = _most_open_in_specks(np.ascontiguousarray(free), labels, regions[speck], boxes)
+    for i in np.flatnonzero(~speck).tolist():
+        region = int(regions[i])
         rows_start, rows_stop, cols_start, cols_stop = boxes[region].tolist()
         r0, c0 = max(rows_start - 1, 0), max(cols_start - 1, 0)
         box = (slice(r0, min(rows_stop + 1, h)), slice(c0, min(cols_stop + 1, w)))
@@ -211,4 +227,31 @@ def _most_open_cells(
         dist[labels[box] != region] = -1.0
         r, c = np.unravel_index(int(np.argmax(dist)), dist.shape)  # the first maximum in raster order
         out[i] = (r0 + r, c0 + c)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _most_open_in_specks(free, labels, regions, boxes):  # type: ignore[no-untyped-def]
+    """:func:`_most_open_cells` for regions with small boxes: each region cell's squared distance to the
+    nearest non-free cell of the grown box (none: farther than any), the first largest in raster order."""
+    h, w = free.shape
+    out = np.zeros((regions.size, 2), dtype=np.int64)
+    far = np.iinfo(np.int64).max
+    for i in range(regions.size):
+        region = regions[i]
+        r0, r1 = max(boxes[region, 0] - 1, 0), min(boxes[region, 1] + 1, h)
+        c0, c1 = max(boxes[region, 2] - 1, 0), min(boxes[region, 3] + 1, w)
+        best = -1
+        for r in range(r0, r1):
+            for c in range(c0, c1):
+                if labels[r, c] != region:
+                    continue
+                d2 = far
+                for rr in range(r0, r1):
+                    for cc in range(c0, c1):
+                        if not free[rr, cc]:
+                            d2 = min(d2, (rr - r) * (rr - r) + (cc - c) * (cc - c))
+                if d2 > best:
+                    best = d2
+                    out[i, 0], out[i, 1] = r, c
     return out

@@ -248,3 +248,37 @@ def test_repair_of_a_skelunet_roadmap_on_a_fine_map() -> None:
     queries = sample_queries(grid.free, 20, np.random.default_rng(82))
     got, ref = _check_case("skelunet 600x300", grid, labels, rm.vertices_rc, rm.edges, queries)
     assert ref > 0  # the case has grid bridges
+
+
+def test_speck_seeds_are_the_transform_s(monkeypatch) -> None:
+    """The compiled seeds of small free regions (specks, thousands on a scanned map) are the cells the
+    OpenCV transform of their boxes picks (the first most open in raster order): on noisy maps with
+    specks inside walls and on the map's edge, and on tiny maps that are all free."""
+    import companion.roadmap.repair as repair_module
+    from companion.maps.regions import region_boxes
+
+    rng = np.random.default_rng(74)
+    maps = []
+    for _ in range(60):
+        h, w = (int(x) for x in rng.integers(1, 90, 2))
+        occupied = rng.random((h, w)) < rng.uniform(0.5, 0.97)  # mostly walls, free specks of 1-20 cells
+        maps.append(~occupied)
+    maps += [np.ones((h, w), dtype=bool) for h, w in ((1, 1), (1, 7), (3, 3), (8, 8), (5, 12))]
+    specks = 0
+    for free in maps:
+        labels, n = free_regions(free, connectivity=PATH_CONNECTIVITY)
+        if n == 0:
+            continue
+        regions = np.arange(1, n + 1)
+        boxes = region_boxes(labels, n)
+        got = repair_module._most_open_cells(free, labels, regions, boxes)
+        monkeypatch.setattr(repair_module, "_SPECK_BOX_CELLS", -1)  # every region through OpenCV
+        want = repair_module._most_open_cells(free, labels, regions, boxes)
+        monkeypatch.undo()
+        assert np.array_equal(got, want)
+        assert (labels[got[:, 0], got[:, 1]] == regions).all()
+        grown = (np.minimum(boxes[1:, 1] + 1, free.shape[0]) - np.maximum(boxes[1:, 0] - 1, 0)) * (
+            np.minimum(boxes[1:, 3] + 1, free.shape[1]) - np.maximum(boxes[1:, 2] - 1, 0)
+        )
+        specks += int((grown <= repair_module._SPECK_BOX_CELLS).sum())
+    assert specks > 2000
