@@ -6,7 +6,8 @@ Prints Markdown tables of medians with ratios to peers measured in the same run:
   (``make_planner(method).prepare(grid)``) against scikit-image's Zhang-Suen
   (``skeletonize(method="zhang")``) of the same grid, on two stand-ins of navigation2's maps (the depot,
   604 × 307 at 0.05 m, and the warehouse, 1674 × 1006 at 0.03 m; the nav2 maps themselves are not shipped:
-  the stand-ins tile the project's indoor maps and upsample them to that size and cell) and on the shared
+  the stand-ins tile the project's indoor maps and upsample them to that size and cell; the warehouse
+  also with a scan's noise, 0.5 % of its cells flipped each way) and on the shared
   ROS and MovingAI maps at native size, and on a 1024² map tiled from 16 × 16 paper-style dungeons (the
   network's own regime);
 * the fragment join (``join_fragments``) against the network's forward pass on a 1024² map tiled from
@@ -74,6 +75,16 @@ def nav2_stand_in(shape: tuple[int, int], resolution_m: float, seed: int) -> Occ
     f = PAPER_M / resolution_m
     fine = cv2.resize(coarse, (round(coarse.shape[1] * f), round(coarse.shape[0] * f)), interpolation=0)
     return OccupancyGrid.from_obstacles(fine[: shape[0], : shape[1]], resolution_m=resolution_m)
+
+
+def with_scan_noise(grid: OccupancyGrid, fraction: float, seed: int) -> OccupancyGrid:
+    """``grid`` with a scanned map's noise: ``fraction`` of the cells flipped to occupied (speckle in the
+    free space) and as many to free (specks of free space inside walls and outside the building, each
+    its own free region), at random."""
+    rng = np.random.default_rng(seed)
+    occupied = grid.occupied | (rng.random(grid.shape) < fraction)
+    occupied &= ~(rng.random(grid.shape) < fraction)
+    return OccupancyGrid.from_obstacles(occupied.astype(np.uint8), resolution_m=grid.resolution_m)
 
 
 def shared_maps() -> dict[str, OccupancyGrid]:
@@ -241,6 +252,9 @@ def main(argv: list[str] | None = None) -> int:
             "depot-like 604×307": nav2_stand_in((307, 604), 0.05, args.seed),
             "warehouse-like 1674×1006": nav2_stand_in((1006, 1674), 0.03, args.seed + 1),
         }
+        # The same with 0.5 % of the cells flipped each way, as a scan leaves them (thousands of specks).
+        noisy = with_scan_noise(grids["warehouse-like 1674×1006"], 0.005, args.seed)
+        grids["warehouse-like, scan noise"] = noisy
         if not args.quick:
             grids.update(shared_maps())
         # The network's own regime (paper-scale rooms, no region falls back to Zhang-Suen).
