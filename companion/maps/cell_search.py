@@ -10,7 +10,8 @@ repair (:func:`companion.maps.gridpaths.spanning_paths`) and of the SkelUnet fra
   queue is Dial's: buckets that wide, emptied in any order, never a cell lowering another of its own
   bucket, so the distances are exact at O(1) per step, without a heap;
 * :func:`contacts`: the forward steps between cells reached from different seeds' groups;
-* :func:`trace`: a search's path back from a node, from its predecessors;
+* :func:`trace`: a search's path back from a node, from its predecessors; :func:`trace_links`: the paths
+  of many links through two contacting fronts, concatenated;
 * :func:`root`: a union-find's root (path halving); :func:`spanning_forest`: Kruskal over a list of pairs
   in the order the caller sorted them by cost (the links of the join and of ``gridpaths.spanning_paths``);
 * :func:`heap_push`, :func:`heap_pop`: the binary heap of the A* searches (grid and roadmap), ordered by
@@ -34,6 +35,7 @@ __all__ = [
     "contacts",
     "step_half",
     "trace",
+    "trace_links",
     "root",
     "spanning_forest",
     "heap_push",
@@ -226,6 +228,34 @@ def trace(pred, node):  # type: ignore[no-untyped-def]
         out[i] = v
         v = pred[v]
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def trace_links(pred, cells, c_a, c_b):  # type: ignore[no-untyped-def]
+    """The links' paths traced back through ``pred``, concatenated: (``cells`` of their nodes, offsets),
+    int64; link ``t`` runs from the root of its a side to contact ``c_a[t]``, then from ``c_b[t]`` (if
+    any, -1: none) back to the root of its b side."""
+    offsets = np.zeros(c_a.size + 1, dtype=np.int64)
+    for t in range(c_a.size):
+        steps = 0
+        for v in (c_a[t], c_b[t]):
+            while v >= 0:
+                steps += 1
+                v = pred[v]
+        offsets[t + 1] = offsets[t] + steps
+    out = np.empty(offsets[-1], dtype=np.int64)
+    for t in range(c_a.size):
+        side_a = trace(pred, c_a[t])
+        at = offsets[t]
+        for i in range(side_a.size):  # from the root of a's side to the contact
+            out[at + i] = cells[side_a[side_a.size - 1 - i]]
+        at += side_a.size
+        v = c_b[t]
+        while v >= 0:  # then back from the contact to b's side's root
+            out[at] = cells[v]
+            at += 1
+            v = pred[v]
+    return out, offsets
 
 
 @numba.njit(cache=True, nogil=True)

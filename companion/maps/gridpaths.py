@@ -45,10 +45,12 @@ from companion.maps.cell_search import (
     neighbours,
     spanning_forest,
     trace,
+    trace_links,
 )
 
 __all__ = [
     "spanning_paths",
+    "spanning_links",
     "first_per_key",
     "nearest_path",
     "shortest_path",
@@ -92,14 +94,33 @@ def spanning_paths(
     The search is compiled (:mod:`companion.maps.cell_search`): one multi-source pass over the passable
     cells from all sources at once (a step costs its length) gives every cell its nearest group, and each
     pair of groups whose fronts touch has a cheapest contact, which ``links`` picks among.
+    :func:`spanning_links` gives the same paths as flat arrays.
     """
+    cells, offsets = spanning_links(passable, sources_rc, groups, corner_cutting=corner_cutting, links=links)
+    w = np.asarray(passable).shape[1]
+    rc = np.stack([cells // w, cells % w], axis=1)
+    return [rc[a:b] for a, b in zip(offsets[:-1].tolist(), offsets[1:].tolist(), strict=True)]
+
+
+def spanning_links(
+    passable: np.ndarray,
+    sources_rc: np.ndarray,
+    groups: np.ndarray,
+    *,
+    corner_cutting: bool = False,
+    links: Literal["tree", "nearest"] = "tree",
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`spanning_paths` as arrays: (cells int64, the paths' flat cells ``row * W + col`` one after
+    another; offsets int64 (M + 1,), path ``k`` is ``cells[offsets[k]:offsets[k + 1]]``), in the same
+    order (by pair of groups)."""
+    none = (np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64))
     src_rc = np.asarray(sources_rc, dtype=np.int64).reshape(-1, 2)
     gid, grp = np.unique(np.asarray(groups).reshape(-1), return_inverse=True)
     if len(grp) != len(src_rc):
         raise ValueError(f"sources ({len(src_rc)}) and groups ({len(grp)}) differ in length")
     n_g = gid.size
     if n_g < 2:
-        return []
+        return none
     ok = np.asarray(passable, dtype=bool)
     h, w = ok.shape
     cells = np.flatnonzero(ok)
@@ -118,30 +139,32 @@ def spanning_paths(
     dial(nbr, cost, dist, pred, origin, nodes)
     a, b, c_cost = contacts(nbr, cost, dist, origin)
     if a.size == 0:
-        return []
+        return none
     lo, hi = np.minimum(origin[a], origin[b]), np.maximum(origin[a], origin[b])
     # The cheapest contact of every pair of groups (first after sorting by pair, then cost).
     best = first_per_key(lo * n_g + hi, c_cost)
+    lo_b, hi_b = lo[best], hi[best]
+    by_cost = np.lexsort((hi_b, lo_b, c_cost[best]))
     if links == "nearest":
-        # Borůvka's round: each group's cheapest contact (all of them belong to the MST), ties by pair.
-        by_cost = best[np.lexsort((hi[best], lo[best], c_cost[best]))]
-        seen: set[int] = set()
-        chosen = set()
-        for k in by_cost.tolist():
-            a_g, b_g = int(lo[k]), int(hi[k])
-            if a_g not in seen or b_g not in seen:
-                chosen.add((a_g, b_g))
-            seen.update((a_g, b_g))
+        chosen = _cheapest_per_group(lo_b, hi_b, by_cost, n_g)  # Borůvka's round: all in the tree
     else:
-        lo_b, hi_b = lo[best], hi[best]
-        tree = spanning_forest(lo_b, hi_b, np.lexsort((hi_b, lo_b, c_cost[best])), n_g)
-        chosen = set(zip(lo_b[tree].tolist(), hi_b[tree].tolist(), strict=True))
-    paths = []
-    for k in best.tolist():
-        if (int(lo[k]), int(hi[k])) in chosen:
-            f = cells[np.concatenate((trace(pred, a[k])[::-1], trace(pred, b[k])))]
-            paths.append(np.stack([f // w, f % w], axis=1))
-    return paths
+        chosen = spanning_forest(lo_b, hi_b, by_cost, n_g)
+    picked = best[chosen]
+    return trace_links(pred, cells, a[picked], b[picked])
+
+
+@numba.njit(cache=True, nogil=True)
+def _cheapest_per_group(lo, hi, order, n):  # type: ignore[no-untyped-def]
+    """Bool (M,): the pairs ``(lo[k], hi[k])`` (groups < ``n``) that are some group's cheapest, taking
+    them in ``order`` (by cost, ties by pair): a pair is kept while one of its groups has none yet."""
+    seen = np.zeros(n, dtype=np.bool_)
+    chosen = np.zeros(lo.size, dtype=np.bool_)
+    for k in order:
+        if not seen[lo[k]] or not seen[hi[k]]:
+            chosen[k] = True
+        seen[lo[k]] = True
+        seen[hi[k]] = True
+    return chosen
 
 
 def first_per_key(key: np.ndarray, value: np.ndarray) -> np.ndarray:

@@ -5,7 +5,7 @@ shortest collision-free straight bridges between their vertices (Kruskal over ca
 with its nearest others, :func:`companion.roadmap.nearby.nearest_others`; shortest first), then, for
 components that no straight segment can join (around a corner), by grid paths whose cells become
 vertices, in Borůvka rounds: one multi-source shortest-path pass
-(:func:`companion.maps.gridpaths.spanning_paths`, 8-connected, no corner cutting) within a box around the
+(:func:`companion.maps.gridpaths.spanning_links`, 8-connected, no corner cutting) within a box around the
 components but the largest gives each cell its nearest vertex, and every component takes its cheapest
 contact with another's front; the box grows when a component finds none in it (or a round joins nothing).
 A free region without any vertex gets one at its most open cell (the maximum of the distance transform).
@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from scipy.cluster.hierarchy import DisjointSet
 
 from companion.maps.arrays import unique_sorted
-from companion.maps.gridpaths import spanning_paths
+from companion.maps.cell_search import root
+from companion.maps.gridpaths import spanning_links
 from companion.maps.regions import region_boxes
 from companion.roadmap.collision import segments_collide
 from companion.roadmap.components import component_ids
@@ -79,9 +79,8 @@ def repair_roadmap(
         return v_arr, e_arr, report
     if boxes is None:
         boxes = region_boxes(labels, n_regions)
-    new_labels: list[int] = []  # the component label of each grid-bridge vertex, in id order
-    new_edges: list[tuple[int, int]] = []
-    path_steps: list[np.ndarray] = []  # the grid bridges' steps (vertex id pairs)
+    vertex_label = comp.astype(np.int64)  # each vertex's component label (a grid-bridge vertex: its link's)
+    new_edges: list[np.ndarray] = []  # straight bridges and grid-bridge steps (vertex id pairs)
     vertex_at = np.full(free.shape, -1, dtype=np.int64)  # vertex id of each cell, -1 for none
     vertex_at[v_arr[:, 0], v_arr[:, 1]] = np.arange(len(v_arr))
     added: list[np.ndarray] = []  # grid-bridge cells that became vertices, in id order
@@ -103,18 +102,20 @@ def repair_roadmap(
         order = np.argsort(dd, kind="stable")
         src, dst = src[order], dst[order]
         ok = ~segments_collide(occupied, xy[src], xy[dst]) if src.size else np.zeros(0, dtype=bool)
-        # Kruskal over the components, shortest first.
+        # Kruskal over the components, shortest first: a union-find over the region's component labels
+        # (``names``), a set's root the larger (ties: the smaller label).
         region_labels = comp[idx]
         names = unique_sorted(region_labels)
-        joined = DisjointSet(names.tolist())
-        for a, b in zip(src[ok].tolist(), dst[ok].tolist(), strict=True):
-            if joined.merge(int(comp[a]), int(comp[b])):
-                new_edges.append((min(a, b), max(a, b)))
-                report["straight_bridges"] += 1
+        parent, size = np.arange(names.size), np.ones(names.size, dtype=np.int64)
+        src, dst = src[ok], dst[ok]
+        pair = np.searchsorted(names, comp[src]), np.searchsorted(names, comp[dst])
+        merged = _merge_pairs(parent, size, *pair)
+        new_edges.append(np.sort(np.stack([src[merged], dst[merged]], axis=1), axis=1))
+        report["straight_bridges"] += int(merged.sum())
         # What straight segments could not join: grid paths, in rounds of one multi-source pass over the
         # region each (every component's cheapest link to another, Borůvka's rounds; a later round also
         # starts from the cells of the earlier rounds' bridges).
-        roots = _roots(joined, names, region_labels)
+        roots = _roots(parent, names, region_labels)
         if np.all(roots == roots[0]):
             continue
         rs, r_stop, cs, c_stop = boxes[region].tolist()
@@ -127,45 +128,72 @@ def repair_roadmap(
             inside = passable[local[:, 0], local[:, 1]]
             before = unique_sorted(roots).size
             minor = unique_sorted(roots[inside]).size - 1  # the components that have to reach another
-            paths = spanning_paths(passable, local[inside], roots[inside], links="nearest")
-            round_local, round_labels = [local], [region_labels]  # joined once after the round
-            for path in paths:
-                cells = path + (rs, cs)
-                ids = vertex_at[cells[:, 0], cells[:, 1]]
-                new = ids < 0  # the ends are vertices; inner cells may be earlier bridges' cells
-                n_new = int(new.sum())
-                ids[new] = n_vertices + np.arange(n_new)
-                n_vertices += n_new
-                vertex_at[cells[new, 0], cells[new, 1]] = ids[new]
-                added.append(cells[new])
-                ends = [
-                    int(comp[i]) if i < len(comp) else new_labels[i - len(comp)] for i in (ids[0], ids[-1])
-                ]
-                joined.merge(*ends)
-                new_labels.extend([ends[0]] * n_new)
-                round_labels.append(np.full(n_new, ends[0], dtype=region_labels.dtype))
-                round_local.append(path[new])
-                report["grid_bridge_vertices"] += n_new
-                path_steps.append(np.stack([ids[:-1], ids[1:]], axis=1))
-                report["grid_bridges"] += 1
-            local, region_labels = np.concatenate(round_local), np.concatenate(round_labels)
-            roots = _roots(joined, names, region_labels)
+            cells, offsets = spanning_links(passable, local[inside], roots[inside], links="nearest")
+            n_links = offsets.size - 1
+            if n_links:
+                rows, cols = cells // passable.shape[1] + rs, cells % passable.shape[1] + cs
+                ids = vertex_at[rows, cols]
+                # The ends are vertices; inner cells may be earlier bridges' cells, or this round's: a new
+                # cell becomes a vertex where it first appears (ids in the links' order).
+                fresh = np.flatnonzero(ids < 0)
+                _, at = np.unique(rows[fresh] * free.shape[1] + cols[fresh], return_index=True)
+                fresh = fresh[np.sort(at)]
+                vertex_at[rows[fresh], cols[fresh]] = n_vertices + np.arange(fresh.size)
+                n_vertices += fresh.size
+                ids = vertex_at[rows, cols]
+                link_of = np.repeat(np.arange(n_links), np.diff(offsets))
+                end_a, end_b = vertex_label[ids[offsets[:-1]]], vertex_label[ids[offsets[1:] - 1]]
+                _merge_pairs(parent, size, np.searchsorted(names, end_a), np.searchsorted(names, end_b))
+                new_label = end_a[link_of[fresh]]  # a new vertex takes the label of its link's a end
+                vertex_label = np.concatenate([vertex_label, new_label])
+                added.append(np.stack([rows[fresh], cols[fresh]], axis=1))
+                local = np.concatenate([local, np.stack([rows[fresh] - rs, cols[fresh] - cs], axis=1)])
+                region_labels = np.concatenate([region_labels, new_label])
+                within = link_of[:-1] == link_of[1:]  # consecutive cells of one link
+                new_edges.append(np.sort(np.stack([ids[:-1][within], ids[1:][within]], axis=1), axis=1))
+                report["grid_bridges"] += n_links
+                report["grid_bridge_vertices"] += int(fresh.size)
+            roots = _roots(parent, names, region_labels)
             after = unique_sorted(roots).size
             if after == 1 or (whole and after == before):
                 break
-            if len(paths) < minor or after == before:  # some found no other within reach: farther
+            if n_links < minor or after == before:  # some found no other within reach: farther
                 radius *= 2
-    steps = np.sort(np.concatenate(path_steps), axis=1) if path_steps else np.zeros((0, 2), dtype=np.int64)
-    all_edges = np.concatenate([e_arr, np.asarray(new_edges, dtype=np.int64).reshape(-1, 2), steps])
+    all_edges = np.concatenate([e_arr, *new_edges])
     v_all = np.concatenate([v_arr, *added]) if added else v_arr
     key = unique_sorted(all_edges[:, 0] * len(v_all) + all_edges[:, 1])
     return v_all, np.stack([key // len(v_all), key % len(v_all)], axis=1), report
 
 
-def _roots(joined: DisjointSet, names: np.ndarray, labels: np.ndarray) -> np.ndarray:
-    """The joined set (as a component label) of each of ``labels``, int (N,); ``names`` sorted unique."""
-    root = np.array([joined[int(n)] for n in names.tolist()], dtype=np.int64)
-    return root[np.searchsorted(names, labels)]
+@numba.njit(cache=True, nogil=True)
+def _merge_pairs(parent, size, xa, xb):  # type: ignore[no-untyped-def]
+    """Merge the sets of ``xa[k]`` and ``xb[k]`` in order (union by size, ties to the smaller root, as
+    ``scipy.cluster.hierarchy.DisjointSet`` does), in place; bool (K,): which pairs joined two sets."""
+    merged = np.zeros(xa.size, dtype=np.bool_)
+    for k in range(xa.size):
+        a, b = root(parent, xa[k]), root(parent, xb[k])
+        if a == b:
+            continue
+        if size[a] < size[b] or (size[a] == size[b] and b < a):
+            a, b = b, a
+        parent[b] = a
+        size[a] += size[b]
+        merged[k] = True
+    return merged
+
+
+@numba.njit(cache=True, nogil=True)
+def _root_of_each(parent):  # type: ignore[no-untyped-def]
+    out = np.empty(parent.size, dtype=np.int64)
+    for i in range(parent.size):
+        out[i] = root(parent, i)
+    return out
+
+
+def _roots(parent: np.ndarray, names: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """The joined set (as a component label, its root's) of each of ``labels``, int (N,); ``names``
+    sorted unique, the union-find's elements."""
+    return names[_root_of_each(parent)][np.searchsorted(names, labels)]
 
 
 def _bridge_domain(

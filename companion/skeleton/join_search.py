@@ -32,7 +32,7 @@ from companion.maps.cell_search import (
     neighbours,
     spanning_forest,
     step_half,
-    trace,
+    trace_links,
 )
 from companion.maps.gridpaths import first_per_key
 
@@ -110,35 +110,8 @@ def spanning_paths_labelled(
     by_cost = np.argsort(c_cost[first], kind="stable")  # the firsts are by pair: ties go to the smaller
     chosen = spanning_forest(lo[first], hi[first], by_cost, n_g)
     picked = first[chosen]
-    path_cells, offsets = _trace_links(pred, cells, c_a[picked], c_b[picked])
+    path_cells, offsets = trace_links(pred, cells, c_a[picked], c_b[picked])
     return Links(path_cells, offsets, c_ga[picked], c_gb[picked])
-
-
-@numba.njit(cache=True, nogil=True)
-def _trace_links(pred, cells, c_a, c_b):  # type: ignore[no-untyped-def]
-    """The links' paths traced back, concatenated: (cells, offsets); link ``t`` runs from the root of its
-    a side to contact ``c_a[t]``, then from ``c_b[t]`` (if any) back to the root of its b side."""
-    offsets = np.zeros(c_a.size + 1, dtype=np.int64)
-    for t in range(c_a.size):
-        steps = 0
-        for v in (c_a[t], c_b[t]):
-            while v >= 0:
-                steps += 1
-                v = pred[v]
-        offsets[t + 1] = offsets[t] + steps
-    out = np.empty(offsets[-1], dtype=np.int64)
-    for t in range(c_a.size):
-        side_a = trace(pred, c_a[t])
-        at = offsets[t]
-        for i in range(side_a.size):  # from the root of a's side to the contact
-            out[at + i] = cells[side_a[side_a.size - 1 - i]]
-        at += side_a.size
-        v = c_b[t]
-        while v >= 0:  # then back from the contact to b's side's root
-            out[at] = cells[v]
-            at += 1
-            v = pred[v]
-    return out, offsets
 
 
 @numba.njit(cache=True, nogil=True)
