@@ -7,8 +7,9 @@ Prints Markdown tables of medians with ratios to peers measured in the same run:
   (``skeletonize(method="zhang")``) of the same grid, on two stand-ins of navigation2's maps (the depot,
   604 × 307 at 0.05 m, and the warehouse, 1674 × 1006 at 0.03 m; the nav2 maps themselves are not shipped:
   the stand-ins tile the project's indoor maps and upsample them to that size and cell; the warehouse
-  also with a scan's noise, 0.5 % of its cells flipped each way) and on the shared
-  ROS and MovingAI maps at native size, and on a 1024² map tiled from 16 × 16 paper-style dungeons (the
+  also with a scan's noise, 0.5 % of its cells flipped each way), on the shared
+  ROS and MovingAI maps at native size, on two 512² grids like MovingAI's benchmark sets (random 20 %
+  obstacles, a maze with 2-wide corridors), and on a 1024² map tiled from 16 × 16 paper-style dungeons (the
   network's own regime);
 * the fragment join (``join_fragments``) against the network's forward pass on a 1024² map tiled from
   16 × 16 paper-style 64² dungeons;
@@ -85,6 +86,38 @@ def with_scan_noise(grid: OccupancyGrid, fraction: float, seed: int) -> Occupanc
     occupied = grid.occupied | (rng.random(grid.shape) < fraction)
     occupied &= ~(rng.random(grid.shape) < fraction)
     return OccupancyGrid.from_obstacles(occupied.astype(np.uint8), resolution_m=grid.resolution_m)
+
+
+def random_obstacles(size: int, fraction: float, seed: int) -> OccupancyGrid:
+    """A ``size``² grid, ``fraction`` of its cells occupied at random (as MovingAI's random-512-512-20)."""
+    rng = np.random.default_rng(seed)
+    return OccupancyGrid.from_obstacles((rng.random((size, size)) < fraction).astype(np.uint8))
+
+
+def maze(size: int, corridor: int, seed: int) -> OccupancyGrid:
+    """A ``size``² perfect maze with corridors ``corridor`` cells wide and walls one cell thick (as
+    MovingAI's maze-512-512-2), carved by a depth-first walk."""
+    rng = np.random.default_rng(seed)
+    pitch = corridor + 1
+    n = (size - 1) // pitch
+    occupied = np.ones((size, size), dtype=np.uint8)
+    seen = np.zeros((n, n), dtype=bool)
+    stack = [(0, 0)]
+    seen[0, 0] = True
+    occupied[1 : 1 + corridor, 1 : 1 + corridor] = 0
+    while stack:
+        i, j = stack[-1]
+        steps = [(i + a, j + b) for a, b in ((0, 1), (1, 0), (0, -1), (-1, 0))]
+        steps = [(a, b) for a, b in steps if 0 <= a < n and 0 <= b < n and not seen[a, b]]
+        if not steps:
+            stack.pop()
+            continue
+        a, b = steps[int(rng.integers(len(steps)))]
+        seen[a, b] = True
+        r0, c0 = min(i, a) * pitch + 1, min(j, b) * pitch + 1  # the two cells and the wall between
+        occupied[r0 : r0 + corridor + (a != i) * pitch, c0 : c0 + corridor + (b != j) * pitch] = 0
+        stack.append((a, b))
+    return OccupancyGrid.from_obstacles(occupied)
 
 
 def shared_maps() -> dict[str, OccupancyGrid]:
@@ -257,6 +290,9 @@ def main(argv: list[str] | None = None) -> int:
         grids["warehouse-like, scan noise"] = noisy
         if not args.quick:
             grids.update(shared_maps())
+            # Grids unlike any training map, at the size of MovingAI's benchmark sets.
+            grids["random 512² (20 %)"] = random_obstacles(512, 0.2, args.seed)
+            grids["maze 512² (2-wide)"] = maze(512, 2, args.seed)
         # The network's own regime (paper-scale rooms, no region falls back to Zhang-Suen).
         grids["tiled 16×16 dungeons 1024²"] = tiled_dungeons(16, args.seed)
         builds = {}
