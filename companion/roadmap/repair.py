@@ -3,8 +3,10 @@
 Wherever a free region holds more than one roadmap component, the components are joined: first by the
 shortest collision-free straight bridges between their vertices (Kruskal over candidate pairs, each vertex
 with its nearest others, :func:`companion.roadmap.nearby.nearest_others`; shortest first), then, for
-components that no straight segment can join (around a corner), by grid paths whose cells become
-vertices, in Borůvka rounds: one multi-source shortest-path pass
+components that no straight segment can join, by grid paths whose cells become vertices: first the
+one-cell corner bridges (two vertices diagonal to each other whose segment grazes an occupied cell's
+corner, joined through the free cell beside both, as a skeleton in a two-cell corridor or beside a speck
+of noise needs them by the thousand), then the rest in Borůvka rounds: one multi-source shortest-path pass
 (:func:`companion.maps.gridpaths.spanning_links`, 8-connected, no corner cutting) within a box around the
 components but the largest gives each cell its nearest vertex, and every component takes its cheapest
 contact with another's front; the box grows when a component finds none in it (or a round joins nothing).
@@ -118,10 +120,29 @@ def repair_roadmap(
         roots = _roots(parent, names, region_labels)
         if np.all(roots == roots[0]):
             continue
+        # Corner bridges: two vertices diagonal to each other whose segment grazes an occupied cell at
+        # the corner (a skeleton in a corridor two cells wide, or beside a speck of noise, breaks there by
+        # the thousand) are joined through the free cell beside both: the shortest grid bridge there is.
+        region_rc = v_arr[idx]
+        corner_cells, corner_edges, corner_label = _corner_bridges(
+            free, vertex_at, region_rc, idx, vertex_label, names, parent, size, n_vertices
+        )
+        if corner_cells.shape[0]:
+            n_vertices += corner_cells.shape[0]
+            vertex_label = np.concatenate([vertex_label, corner_label])
+            added.append(corner_cells)
+            new_edges.append(corner_edges)
+            region_rc = np.concatenate([region_rc, corner_cells])
+            region_labels = np.concatenate([region_labels, corner_label])
+            report["grid_bridges"] += corner_cells.shape[0]
+            report["grid_bridge_vertices"] += corner_cells.shape[0]
+            roots = _roots(parent, names, region_labels)
+            if np.all(roots == roots[0]):
+                continue
         rs, r_stop, cs, c_stop = boxes[region].tolist()
         box = (slice(rs, r_stop), slice(cs, c_stop))
         in_region = labels[box] == region
-        local = v_arr[idx] - (rs, cs)
+        local = region_rc - (rs, cs)
         radius = _BRIDGE_RADIUS_PX
         while True:
             passable, whole = _bridge_domain(in_region, local, roots, radius)
@@ -163,6 +184,54 @@ def repair_roadmap(
     v_all = np.concatenate([v_arr, *added]) if added else v_arr
     key = unique_sorted(all_edges[:, 0] * len(v_all) + all_edges[:, 1])
     return v_all, np.stack([key // len(v_all), key % len(v_all)], axis=1), report
+
+
+@numba.njit(cache=True, nogil=True)
+def _corner_bridges(free, vertex_at, cells, ids, vertex_label, names, parent, size, next_id):  # type: ignore[no-untyped-def]
+    """The corner bridges of one region, in place on ``vertex_at`` and the union-find (``parent``,
+    ``size`` over ``names``): for each vertex (``cells`` (N, 2), ids ``ids``) in order, each diagonal
+    neighbour below it that is a vertex of another joined set, through the first free cell beside both
+    (the one in the vertex's row, else in its column) that is no vertex yet. Returns (the new vertices'
+    cells (M, 2), their edges (2M, 2) as (smaller id, larger), their labels (the first vertex's)); the new
+    vertices take ids ``next_id``, ``next_id + 1``, ..."""
+    h, w = free.shape
+    n = cells.shape[0]
+    new_cells = np.empty((n, 2), dtype=np.int64)
+    new_edges = np.empty((2 * n, 2), dtype=np.int64)
+    new_label = np.empty(n, dtype=np.int64)
+    m = 0
+    for i in range(n):
+        r, c = cells[i, 0], cells[i, 1]
+        for dc in (-1, 1):
+            rr, cc = r + 1, c + dc
+            if rr >= h or cc < 0 or cc >= w:
+                continue
+            u = vertex_at[rr, cc]
+            if u < 0:
+                continue
+            if free[r, cc] and vertex_at[r, cc] < 0:  # (then u lies in the region too)
+                br, bc = r, cc
+            elif free[rr, c] and vertex_at[rr, c] < 0:
+                br, bc = rr, c
+            else:
+                continue
+            label_u = vertex_label[u] if u < vertex_label.size else new_label[u - next_id]
+            a = root(parent, np.searchsorted(names, vertex_label[ids[i]]))
+            b = root(parent, np.searchsorted(names, label_u))
+            if a == b:
+                continue
+            if size[a] < size[b] or (size[a] == size[b] and b < a):
+                a, b = b, a
+            parent[b] = a
+            size[a] += size[b]
+            k = next_id + m
+            vertex_at[br, bc] = k
+            new_cells[m, 0], new_cells[m, 1] = br, bc
+            new_label[m] = vertex_label[ids[i]]
+            new_edges[2 * m, 0], new_edges[2 * m, 1] = min(ids[i], k), max(ids[i], k)
+            new_edges[2 * m + 1, 0], new_edges[2 * m + 1, 1] = min(u, k), max(u, k)
+            m += 1
+    return new_cells[:m], new_edges[: 2 * m], new_label[:m]
 
 
 @numba.njit(cache=True, nogil=True)

@@ -282,3 +282,74 @@ def test_speck_seeds_are_the_transform_s(monkeypatch) -> None:
         )
         specks += int((grown <= repair_module._SPECK_BOX_CELLS).sum())
     assert specks > 2000
+
+
+def _maze(size: int, corridor: int, rng: np.random.Generator) -> np.ndarray:
+    """Occupied uint8 (size, size): a perfect maze, corridors ``corridor`` wide, walls one cell."""
+    pitch = corridor + 1
+    n = (size - 1) // pitch
+    occupied = np.ones((size, size), dtype=np.uint8)
+    seen = np.zeros((n, n), dtype=bool)
+    stack = [(0, 0)]
+    seen[0, 0] = True
+    occupied[1 : 1 + corridor, 1 : 1 + corridor] = 0
+    while stack:
+        i, j = stack[-1]
+        steps = [(i + a, j + b) for a, b in ((0, 1), (1, 0), (0, -1), (-1, 0))]
+        steps = [(a, b) for a, b in steps if 0 <= a < n and 0 <= b < n and not seen[a, b]]
+        if not steps:
+            stack.pop()
+            continue
+        a, b = steps[int(rng.integers(len(steps)))]
+        seen[a, b] = True
+        r0, c0 = min(i, a) * pitch + 1, min(j, b) * pitch + 1
+        occupied[r0 : r0 + corridor + (a != i) * pitch, c0 : c0 + corridor + (b != j) * pitch] = 0
+        stack.append((a, b))
+    return occupied
+
+
+def test_a_corner_bridge_joins_a_diagonal_step_beside_a_wall() -> None:
+    """Two vertices diagonal to each other beside a wall's corner (the segment grazes it): one vertex in
+    the free cell beside both, two edge steps, nothing else."""
+    occupied = np.zeros((5, 5), dtype=np.uint8)
+    occupied[1, 2] = 1  # the corner the step (1, 1) -> (2, 2) grazes
+    grid = OccupancyGrid.from_obstacles(occupied)
+    labels, _ = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
+    v = np.array([[0, 0], [1, 1], [2, 2], [3, 3]])
+    e = np.array([[0, 1], [2, 3]])
+    assert segments_collide(grid.occupied, v[[1]][:, ::-1], v[[2]][:, ::-1]).all()
+    vn, en, report = repair_roadmap(grid.free, labels, v, e)
+    assert vn[4:].tolist() == [[2, 1]]  # the free cell beside both (the other one is the wall)
+    assert sorted(map(tuple, en.tolist())) == [(0, 1), (1, 4), (2, 3), (2, 4)]
+    assert report["grid_bridges"] == report["grid_bridge_vertices"] == 1
+
+
+def test_corner_bridges_on_mazes_and_random_maps(monkeypatch) -> None:
+    """On mazes with 1- and 2-wide corridors and random-obstacle maps (thousands of skeleton breaks at
+    wall corners), the corner bridges join what the grid searches alone would, with as many bridges and
+    the same length within 0.1 %, and keep every invariant."""
+    import companion.roadmap.repair as repair_module
+
+    def no_corners(free, vertex_at, cells, ids, vertex_label, names, parent, size, next_id):
+        return np.zeros((0, 2), dtype=np.int64), np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64)
+
+    rng = np.random.default_rng(75)
+    grids = [_maze(64, 1, rng), _maze(96, 2, rng), (rng.random((64, 64)) < 0.3).astype(np.uint8)]
+    corners = 0
+    for occupied in grids:
+        grid = OccupancyGrid.from_obstacles(occupied)
+        labels, _ = free_regions(grid.free, connectivity=PATH_CONNECTIVITY)
+        v = np.argwhere(zhang_suen(grid.free))
+        e = knn_edges(v, grid.occupied, 6)
+        queries = sample_queries(grid.free, 12, rng)
+        got, ref = _check_case("corners", grid, labels, v, e, queries)  # the invariants, the reference
+        vn, en, report = repair_roadmap(grid.free, labels, v, e)
+        with monkeypatch.context() as m:
+            m.setattr(repair_module, "_corner_bridges", no_corners)
+            vg, eg, report_grid = repair_roadmap(grid.free, labels, v, e)
+        assert report["grid_bridges"] == report_grid["grid_bridges"]
+        n_before = len(v) + report["seeded_regions"]
+        with_corners, grid_only = _grid_bridge_length(vn, en, n_before), _grid_bridge_length(vg, eg, n_before)
+        assert with_corners <= 1.001 * grid_only, (with_corners, grid_only)
+        corners += report["grid_bridges"]
+    assert corners > 300
