@@ -15,21 +15,26 @@ Which connectivity is right depends on what crosses between cells:
 Every 4-connected region lies inside exactly one 8-connected region (tested), so a path allowed by the
 4-connected labels never crosses between 8-connected ones.
 
-The labels come from OpenCV's pixel-by-pixel two-pass labelling (SAUF), which numbers the regions in
-raster order of their first cell, exactly as ``scipy.ndimage.label`` does (tested), in 0.45–0.65× its
-time 4-connected and 0.3× 8-connected (2.5 against 4.7 ms on a 1024² dungeon mosaic, 4.3 against 7.5 ms
-on a 1674 × 1006 indoor map, 4-connected, one OpenCV thread).
+The labels come from one compiled pass over the map's runs of free cells (row by row, eight cells at a
+time where they are all free or all not; each run joined to the runs it touches in the row above, a
+union-find whose roots are the first runs, so the regions are numbered in raster order of their first
+cell, exactly as ``scipy.ndimage.label`` numbers them; tested). Against OpenCV's pixel-by-pixel
+labelling (SAUF, the one that numbers as scipy does), which it replaced, paired, one thread: on indoor
+maps, whose free space comes in long runs, 0.47–0.65× 4-connected (a 1674 × 1006 map at 0.03 m 4.0 →
+1.9 ms, the same with a scan's noise 4.3 → 2.8 ms, a 604 × 307 one 0.50 → 0.25 ms, a 1024² dungeon mosaic
+2.3 → 1.3 ms) and 0.9–1.2× 8-connected; on grids of short runs it is slower (512² with 20 % random
+obstacles 1.5× / 1.9×, a maze of two-cell corridors 1.2× / 1.8×: up to 1.1 ms more).
 """
 
 from __future__ import annotations
 
 from typing import Literal
 
-import cv2
 import numba
 import numpy as np
 
 from companion.errors import InputError
+from companion.maps.cell_search import root
 
 __all__ = ["free_regions", "region_boxes", "sample_queries", "PATH_CONNECTIVITY", "SKELETON_CONNECTIVITY"]
 
@@ -59,12 +64,88 @@ def free_regions(free: np.ndarray, *, connectivity: Literal[4, 8]) -> tuple[np.n
     mask = np.ascontiguousarray(free, dtype=bool)
     if mask.ndim != 2:
         raise InputError(f"free must be a 2-D mask, got shape {mask.shape}")
+    labels = np.zeros(mask.shape, dtype=np.int32)
     if mask.size == 0:
-        return np.zeros(mask.shape, dtype=np.int32), 0
-    n, labels = cv2.connectedComponentsWithAlgorithm(
-        mask.view(np.uint8), connectivity, cv2.CV_32S, cv2.CCL_SAUF
-    )
-    return labels, int(n) - 1
+        return labels, 0
+    flat = mask.reshape(-1).view(np.uint8)
+    h, w = mask.shape
+    most_runs = min(int(np.count_nonzero(flat)), h * ((w + 1) // 2))
+    words = flat[: flat.size // 8 * 8].view(np.uint64)
+    return labels, int(_label_runs(flat, words, connectivity == 8, labels, most_runs))
+
+
+_ALL_FREE = np.uint64(0x0101010101010101)  # eight bool cells read as one word, all True
+
+
+@numba.njit(cache=True, nogil=True)
+def _label_runs(flat, words, eight, labels, most_runs):  # type: ignore[no-untyped-def]
+    """Label the runs of True in ``flat`` (the mask, row-major, as bytes; ``words``: its first whole
+    eight-byte words) into ``labels`` int32 (H, W), zeros, in place; returns the count. A run joins the
+    runs of the row above that share a column with it (``eight``: or touch it at a corner).
+    ``most_runs``: a bound on the runs (the free cells, and half of each row)."""
+    h, w = labels.shape
+    start = np.empty(most_runs + 1, dtype=np.int32)
+    stop = np.empty(most_runs + 1, dtype=np.int32)  # exclusive
+    parent = np.empty(most_runs + 1, dtype=np.int64)
+    first = np.zeros(h + 1, dtype=np.int64)  # the first run of each row
+    reach = 1 if eight else 0
+    n = 0
+    for r in range(h):
+        first[r] = n
+        base = r * w
+        p, end = base, base + w
+        inside = False
+        while p < end:
+            if (p & 7) == 0 and p + 8 <= end:  # a whole word: eight cells alike are one step
+                v = words[p >> 3]
+                if v == 0 or v == _ALL_FREE:
+                    if v == 0 and inside:
+                        stop[n - 1] = p - base
+                        inside = False
+                    elif v != 0 and not inside:
+                        start[n], parent[n] = p - base, n
+                        n += 1
+                        inside = True
+                    p += 8
+                    continue
+            if flat[p]:
+                if not inside:
+                    start[n], parent[n] = p - base, n
+                    n += 1
+                    inside = True
+            elif inside:
+                stop[n - 1] = p - base
+                inside = False
+            p += 1
+        if inside:
+            stop[n - 1] = w
+        if r > 0:  # join this row's runs to the touching runs above (both lists run left to right)
+            j, above_end = first[r - 1], first[r]
+            for i in range(first[r], n):
+                while j < above_end and stop[j] + reach <= start[i]:
+                    j += 1
+                k = j
+                while k < above_end and start[k] < stop[i] + reach:
+                    a, b = root(parent, i), root(parent, k)
+                    if a < b:
+                        parent[b] = a
+                    elif b < a:
+                        parent[a] = b
+                    k += 1
+    first[h] = n
+    label = np.empty(n, dtype=np.int32)
+    count = 0
+    for i in range(n):  # roots are first runs: numbered in raster order
+        if parent[i] == i:
+            count += 1
+            label[i] = count
+        else:
+            label[i] = label[root(parent, i)]
+    for r in range(h):
+        for i in range(first[r], first[r + 1]):
+            for c in range(start[i], stop[i]):
+                labels[r, c] = label[i]
+    return count
 
 
 def region_boxes(labels: np.ndarray, count: int) -> np.ndarray:
