@@ -106,7 +106,7 @@ def test_query_sampler_edge_cases() -> None:
 @pytest.mark.parametrize("connectivity", [PATH_CONNECTIVITY, SKELETON_CONNECTIVITY])
 def test_labels_are_scipys_raster_order_numbering(connectivity: int) -> None:
     """The same labels as scipy.ndimage.label: regions numbered in raster order of their first cell,
-    on OpenCV's one thread and on several (its labelling runs in stripes then)."""
+    whatever OpenCV's threads (one and two)."""
     import cv2
     from scipy import ndimage
 
