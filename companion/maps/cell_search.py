@@ -65,9 +65,13 @@ def neighbours(w, cells, corner_cutting):  # type: ignore[no-untyped-def]
     n = cells.size
     nbr = np.full((n, 8), -1, dtype=np.int32)
     p = 0  # first cell at or after the current cell's south-west neighbour
+    row_start = row_end = 0  # the current row's flat span (a division per row, not per cell)
     for i in range(n):
         f = cells[i]
-        c = f % w
+        if f >= row_end:
+            row_start = f // w * w
+            row_end = row_start + w
+        c = f - row_start
         if i + 1 < n and cells[i + 1] == f + 1 and c + 1 < w:  # east (0) and, seen from there, west (7)
             nbr[i, 0] = i + 1
             nbr[i + 1, 7] = i
@@ -147,7 +151,10 @@ def dial(nbr, cost, dist, pred, origin, seeds):  # type: ignore[no-untyped-def]
     spread = max(2.0 * _HALF_CORNER * cost.max(), highest - lowest)
     if not width > 0.0 or spread / width > _MAX_BUCKETS:
         return False
-    n_buckets = int(spread / width) + 2
+    n_buckets = 1  # a power of two (a bucket's slot is a mask, not a division) spanning the live entries
+    while n_buckets < int(spread / width) + 2:
+        n_buckets <<= 1
+    ring = n_buckets - 1
     head = np.full(n_buckets, -1, dtype=np.int64)
     cap = 9 * n + seeds.size + 16  # a node enters once as a seed and once per neighbour that lowers it
     nxt = np.empty(cap, dtype=np.int64)
@@ -155,7 +162,7 @@ def dial(nbr, cost, dist, pred, origin, seeds):  # type: ignore[no-untyped-def]
     used = 0
     base = int(lowest / width)
     for s in seeds:
-        b = (int(dist[s] / width) - base) % n_buckets
+        b = (int(dist[s] / width) - base) & ring
         node[used], nxt[used] = s, head[b]
         head[b] = used
         used += 1
@@ -163,7 +170,7 @@ def dial(nbr, cost, dist, pred, origin, seeds):  # type: ignore[no-untyped-def]
     live = used
     current = 0
     while live > 0:
-        b = current % n_buckets
+        b = current & ring
         while head[b] >= 0:
             e = head[b]
             head[b] = nxt[e]
@@ -182,7 +189,7 @@ def dial(nbr, cost, dist, pred, origin, seeds):  # type: ignore[no-untyped-def]
                     dist[j] = nd
                     pred[j] = i
                     origin[j] = origin[i]
-                    bj = (int(nd / width) - base) % n_buckets
+                    bj = (int(nd / width) - base) & ring
                     node[used], nxt[used] = j, head[bj]
                     head[bj] = used
                     used += 1

@@ -9,7 +9,9 @@ cells the model finds at all likely, then those near the loose ends where a gap 
 piece, then around the minor pieces, the radius grown until their region is joined. The bookkeeping
 between the searches (loose ends, the candidate cells, merging the pieces a link joins) is compiled too
 (:mod:`companion.skeleton.join_cells`) and touches only the skeleton's cells and their neighbourhoods:
-the work is proportional to the map only through two labelling passes and one threshold.
+the work is proportional to the map only through one labelling pass (the free regions, OpenCV), one
+threshold, and a scan of the skeleton's eight-cell words (its pieces are labelled from its cells, by a
+union-find over them, numbered as OpenCV numbers them).
 """
 
 from __future__ import annotations
@@ -19,7 +21,9 @@ import numpy as np
 from companion.skeleton.join_cells import (
     add_links,
     cells_labelled,
+    label_pieces,
     loose_ends,
+    mask_cells,
     near_any,
     near_cells,
     near_passable,
@@ -55,7 +59,7 @@ def join_fragments(
     (any but its region's largest), then on the cells within a growing radius of the minor pieces, up to
     the whole region, only where the earlier passes leave it in pieces. A free region without any
     skeleton cell gets its most probable cell (Zhang-Suen never deletes a region entirely). Maps whose
-    regions each hold one piece (nearly all) cost two labelling passes.
+    regions each hold one piece (nearly all) cost a labelling pass and the skeleton's cells.
     """
     import cv2
 
@@ -100,8 +104,10 @@ def join_fragments(
     # joined: each pass only for the regions still in pieces.
     prob_flat = prob.reshape(-1)
     free_flat = free.reshape(-1)
-    likely = np.flatnonzero(prob_flat >= likely_prob)
-    likely = likely[free_flat[likely] & ~s_flat[likely]]  # the skeleton only grows: passable ones only
+    likely = prob_flat >= likely_prob
+    np.logical_and(likely, free_flat, out=likely)
+    np.greater(likely, s_flat, out=likely)  # and not skeleton: the skeleton only grows, passable ones only
+    likely = _cells_of(likely)
     s_lab_flat = s_lab.reshape(-1)
     s_lab_flat[cells[dropped]] = 0  # dropped specks are passable cells now
     cells = cells[~dropped]  # the skeleton's cells, kept up to date (no labelling pass after the first)
@@ -162,16 +168,22 @@ def _pieces(
     skel: np.ndarray, r_flat: np.ndarray, n_r: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The skeleton's 8-connected pieces: (labels (H, W), free region of each label, pieces per region,
-    cells per label, the skeleton's flat cells)."""
-    import cv2
-
-    n_s, s_lab = cv2.connectedComponents(skel.view(np.uint8), connectivity=8)
-    cells = np.flatnonzero(skel.reshape(-1))
-    piece = s_lab.reshape(-1)[cells]
+    cells per label, the skeleton's flat cells). Labels 1, 2, ... as OpenCV numbers them
+    (:func:`label_pieces`), so the ties below (the largest piece, the cheapest links) go as they always
+    have."""
+    cells = _cells_of(skel.reshape(-1))
+    s_lab = np.zeros(skel.shape, dtype=np.int32)
+    piece, n_pieces = label_pieces(cells, skel.shape[1], s_lab.reshape(-1))
+    n_s = n_pieces + 1
     comp_region = np.zeros(n_s, dtype=np.int64)
     comp_region[piece] = r_flat[cells]
     sizes = np.bincount(piece, minlength=n_s)
     return s_lab, comp_region, np.bincount(comp_region[1:], minlength=n_r), sizes, cells
+
+
+def _cells_of(mask_flat: np.ndarray) -> np.ndarray:
+    """``np.flatnonzero`` of a sparse bool mask (contiguous, 1-D), compiled (:func:`mask_cells`)."""
+    return mask_cells(mask_flat, mask_flat[: mask_flat.size // 8 * 8].view(np.uint64))
 
 
 def _band(

@@ -12,7 +12,118 @@ import numpy as np
 
 from companion.maps.cell_search import root
 
-__all__ = ["add_links", "cells_labelled", "loose_ends", "near_any", "near_cells", "near_passable", "passable"]
+__all__ = [
+    "add_links",
+    "cells_labelled",
+    "label_pieces",
+    "loose_ends",
+    "mask_cells",
+    "near_any",
+    "near_cells",
+    "near_passable",
+    "passable",
+]
+
+
+_BYTE_SUM = np.uint64(0x0101010101010101)  # a word times this holds the sum of its bytes in its top byte
+
+
+@numba.njit(cache=True, nogil=True)
+def mask_cells(flat, words):  # type: ignore[no-untyped-def]
+    """The True cells of a sparse mask, flat int64, sorted (``np.flatnonzero``'s answer).
+
+    ``flat`` bool (n,), ``words``: its first whole eight-byte words as uint64. A zero word skips eight
+    cells; the cells are counted from the words' byte sums, then written without a branch per cell (a
+    skeleton's cells are too scattered for a branch to be predicted)."""
+    n = 0
+    for k in range(words.size):
+        n += (words[k] * _BYTE_SUM) >> np.uint64(56)
+    for f in range(8 * words.size, flat.size):
+        n += flat[f]
+    out = np.empty(n + 8, dtype=np.int64)  # room for the writes past the last cell
+    n = 0
+    for k in range(words.size):
+        if words[k] == 0:
+            continue
+        for f in range(8 * k, 8 * k + 8):
+            out[n] = f
+            n += flat[f]
+    for f in range(8 * words.size, flat.size):
+        out[n] = f
+        n += flat[f]
+    return out[:n]
+
+
+@numba.njit(cache=True, nogil=True)
+def label_pieces(cells, w, labels_flat):  # type: ignore[no-untyped-def]
+    """Label the 8-connected pieces of a sparse mask from its ``cells`` (flat, sorted; a grid ``w`` wide)
+    into ``labels_flat`` int32 (h·w,), zeros, in place. Returns (each cell's label, int32; the count).
+
+    The labels are 1, 2, ... in the order OpenCV's 8-connected labelling gives them: by the first 2 × 2
+    block (rows and columns paired from the top-left corner) that holds a cell of the piece, in raster
+    order of the blocks (no two pieces share a block). A union-find over the cells, each joined to its
+    west and three upper neighbours (found by a pointer into the cells of the row above), then one sweep
+    over the cells in block order to number them: the work is the cells, not a pass over the map."""
+    n = cells.size
+    parent = np.arange(n)
+    p = 0  # the first cell at or after the current cell's north-west neighbour
+    row_start = row_end = 0  # the current row's flat span (a division per row, not per cell)
+    for i in range(n):
+        f = cells[i]
+        if f >= row_end:
+            row_start = f // w * w
+            row_end = row_start + w
+        c = f - row_start
+        if i > 0 and cells[i - 1] == f - 1 and c > 0:
+            _union_first(parent, i, i - 1)
+        above = f - w
+        while p < i and cells[p] < above - 1:
+            p += 1
+        q = p
+        while q < i and cells[q] <= above + 1:
+            g = cells[q]
+            if (g == above - 1 and c > 0) or g == above or (g == above + 1 and c + 1 < w):
+                _union_first(parent, i, q)
+            q += 1
+    number = np.zeros(n, dtype=np.int32)  # per root
+    label = np.empty(n, dtype=np.int32)
+    count = 0
+    i = 0
+    while i < n:  # a pair of rows at a time: their cells merged by block column
+        top = cells[i] // w & ~1
+        mid, end = (top + 1) * w, (top + 2) * w
+        j = i
+        while j < n and cells[j] < mid:
+            j += 1
+        k = j
+        while k < n and cells[k] < end:
+            k += 1
+        a, b = i, j
+        while a < j or b < k:
+            if b >= k or (a < j and (cells[a] - mid + w) >> 1 <= (cells[b] - mid) >> 1):
+                t = a
+                a += 1
+            else:
+                t = b
+                b += 1
+            rt = root(parent, t)
+            if number[rt] == 0:
+                count += 1
+                number[rt] = count
+            label[t] = number[rt]
+            labels_flat[cells[t]] = number[rt]
+        i = k
+    return label, count
+
+
+@numba.njit(cache=True, nogil=True)
+def _union_first(parent, x, y):  # type: ignore[no-untyped-def]
+    """Union keeping the smaller root (so a set's root is its first element)."""
+    a, b = root(parent, x), root(parent, y)
+    if a < b:
+        parent[b] = a
+    elif b < a:
+        parent[a] = b
 
 
 @numba.njit(cache=True, nogil=True)
@@ -53,12 +164,15 @@ def add_links(path_cells, offsets, group_a, group_b, active, s_flat, s_lab_flat,
     own = np.empty(m, dtype=np.int64)
     for i in range(m):
         own[i] = s_lab_flat[path_cells[i]]
+    rows, cols = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64)
+    for i in range(m):
+        rows[i], cols[i] = path_cells[i] // w, path_cells[i] % w
     for dr in (-1, 0, 1):  # the touched pieces: direction by direction, then link cell by link cell
         for dc in (-1, 0, 1):
             if dr == 0 and dc == 0:
                 continue
             for i in range(m):
-                r, c = path_cells[i] // w + dr, path_cells[i] % w + dc
+                r, c = rows[i] + dr, cols[i] + dc
                 if r < 0 or r >= h or c < 0 or c >= w:
                     continue
                 nb = s_lab_flat[r * w + c]
@@ -82,13 +196,22 @@ def loose_ends(s_flat, cells, h, w):  # type: ignore[no-untyped-def]
     """The ``cells`` (flat, skeleton cells) with at most one 8-neighbour in the skeleton ``s_flat``."""
     out = np.empty(cells.size, dtype=np.int64)
     n = 0
+    row_start, row_end, r = 0, 0, 0  # the row of the cell before: a division only where the row changes
     for f in cells:
-        r, c = f // w, f % w
-        count = 0
-        for rr in range(max(r - 1, 0), min(r + 2, h)):
-            for cc in range(max(c - 1, 0), min(c + 2, w)):
-                if s_flat[rr * w + cc]:
-                    count += 1
+        if f < row_start or f >= row_end:
+            r = f // w
+            row_start = r * w
+            row_end = row_start + w
+        c = f - row_start
+        if 0 < r < h - 1 and 0 < c < w - 1:  # away from the border: its 3 x 3 window, unrolled
+            count = s_flat[f] + s_flat[f - w - 1] + s_flat[f - w] + s_flat[f - w + 1] + s_flat[f - 1]
+            count += s_flat[f + 1] + s_flat[f + w - 1] + s_flat[f + w] + s_flat[f + w + 1]
+        else:
+            count = 0
+            for rr in range(max(r - 1, 0), min(r + 2, h)):
+                for cc in range(max(c - 1, 0), min(c + 2, w)):
+                    if s_flat[rr * w + cc]:
+                        count += 1
         if count <= 2:  # itself and at most one neighbour
             out[n] = f
             n += 1
@@ -164,8 +287,13 @@ def near_passable(cells, h, w, reach, free_flat, s_flat, r_flat, split):  # type
     hi = np.empty(order.size, dtype=np.int64)
     row = np.empty(order.size, dtype=np.int64)
     n = 0
+    row_start, row_end, r = 0, 0, 0  # the cells are sorted: a division per row, not per cell
     for f in order:
-        r, c = f // w, f % w
+        if f >= row_end:
+            r = f // w
+            row_start = r * w
+            row_end = row_start + w
+        c = f - row_start
         a, b = max(c - reach, 0), min(c + reach, w - 1)
         if n > 0 and row[n - 1] == r and a <= hi[n - 1] + 1:
             hi[n - 1] = max(hi[n - 1], b)

@@ -10,10 +10,13 @@ import pytest
 from scipy.cluster.hierarchy import DisjointSet
 
 from companion.maps.cell_search import components, neighbours
+from companion.skeleton.join import _pieces
 from companion.skeleton.join_cells import (
     add_links,
     cells_labelled,
+    label_pieces,
     loose_ends,
+    mask_cells,
     near_any,
     near_cells,
     near_passable,
@@ -149,3 +152,44 @@ def test_components_are_the_8_connected_components(seed: int) -> None:
     assert np.array_equal(first, np.sort(first))
     pairs = np.unique(np.stack([comp, want], axis=1), axis=0)
     assert len(pairs) == n - 1
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_mask_cells_is_flatnonzero(seed: int) -> None:
+    rng = np.random.default_rng(300 + seed)
+    for size in (0, 1, 7, 8, 9, 63, int(rng.integers(100, 5000))):
+        for density in (0.0, 0.02, 0.5, 1.0):
+            flat = rng.random(size) < density
+            words = flat[: size // 8 * 8].view(np.uint64)
+            assert np.array_equal(mask_cells(flat, words), np.flatnonzero(flat))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_pieces_are_numbered_as_opencv_labels_them(seed: int) -> None:
+    """The join's skeleton pieces: OpenCV's 8-connected labels exactly (the join's ties depend on the
+    numbering), on random masks of odd and even sides, sparse like a skeleton and dense."""
+    rng = np.random.default_rng(400 + seed)
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)  # OpenCV's parallel labelling may number its stripes otherwise
+    try:
+        _check_pieces(rng)
+    finally:
+        cv2.setNumThreads(threads)
+
+
+def _check_pieces(rng: np.random.Generator) -> None:
+    for density in (0.03, 0.2, 0.45, 0.7):
+        h, w = int(rng.integers(1, 90)), int(rng.integers(1, 90))
+        mask = rng.random((h, w)) < density
+        n_r, regions = cv2.connectedComponents(np.ones((h, w), np.uint8), connectivity=8)
+        s_lab, comp_region, per_region, sizes, cells = _pieces(mask, regions.reshape(-1), n_r)
+        n, want = cv2.connectedComponents(mask.view(np.uint8), connectivity=8)
+        assert np.array_equal(s_lab, want)
+        assert np.array_equal(cells, np.flatnonzero(mask))
+        assert np.array_equal(sizes, np.bincount(want.reshape(-1), minlength=n) * (np.arange(n) > 0))
+        assert per_region[1] == n - 1
+        labels = np.zeros(h * w, dtype=np.int32)
+        piece, count = label_pieces(cells, w, labels)
+        assert count == n - 1
+        assert np.array_equal(piece, want.reshape(-1)[cells])
+        assert np.array_equal(labels, want.reshape(-1))
