@@ -2,6 +2,7 @@
 repair (:func:`companion.maps.gridpaths.spanning_paths`) and of the SkelUnet fragment join
 (:mod:`companion.skeleton.join_search`).
 
+* :func:`row_of`: a cell's row, dividing only where the row changes (loops over cells in order);
 * :func:`neighbours`: each cell's 8 neighbours among the cells, found in one raster-order sweep (no array
   of the grid's size, so a search touches only arrays the size of the cell list);
 * :func:`components`: the connected components of the cells (by their neighbour table);
@@ -29,6 +30,7 @@ import numpy as np
 __all__ = [
     "DR",
     "DC",
+    "row_of",
     "neighbours",
     "components",
     "dial",
@@ -58,6 +60,17 @@ def step_half(k: int) -> float:
 
 
 @numba.njit(cache=True, nogil=True)
+def row_of(f, w, row, row_start):  # type: ignore[no-untyped-def]
+    """(row, first flat cell of that row) of flat cell ``f`` in a grid ``w`` wide, given the cell before's
+    (``row``, ``row_start``; start from 0, 0): a division only where the row changes, so a loop over
+    cells in order divides once per row, not once per cell."""
+    if row_start <= f < row_start + w:
+        return row, row_start
+    row = f // w
+    return row, row * w
+
+
+@numba.njit(cache=True, nogil=True)
 def neighbours(w, cells, corner_cutting):  # type: ignore[no-untyped-def]
     """Node index int32 (N, 8) of each cell's neighbours among ``cells`` (int64 (N,), sorted unique flat
     indices of a grid ``w`` wide), -1 where there is none, in the order of ``DR``/``DC``. Without
@@ -65,12 +78,10 @@ def neighbours(w, cells, corner_cutting):  # type: ignore[no-untyped-def]
     n = cells.size
     nbr = np.full((n, 8), -1, dtype=np.int32)
     p = 0  # first cell at or after the current cell's south-west neighbour
-    row_start = row_end = 0  # the current row's flat span (a division per row, not per cell)
+    r = row_start = 0
     for i in range(n):
         f = cells[i]
-        if f >= row_end:
-            row_start = f // w * w
-            row_end = row_start + w
+        r, row_start = row_of(f, w, r, row_start)
         c = f - row_start
         if i + 1 < n and cells[i + 1] == f + 1 and c + 1 < w:  # east (0) and, seen from there, west (7)
             nbr[i, 0] = i + 1

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from companion.maps.cell_search import root
+from companion.maps.cell_search import root, row_of
 
 __all__ = [
     "add_links",
@@ -67,12 +67,10 @@ def label_pieces(cells, w, labels_flat):  # type: ignore[no-untyped-def]
     n = cells.size
     parent = np.arange(n)
     p = 0  # the first cell at or after the current cell's north-west neighbour
-    row_start = row_end = 0  # the current row's flat span (a division per row, not per cell)
+    r = row_start = 0
     for i in range(n):
         f = cells[i]
-        if f >= row_end:
-            row_start = f // w * w
-            row_end = row_start + w
+        r, row_start = row_of(f, w, r, row_start)
         c = f - row_start
         if i > 0 and cells[i - 1] == f - 1 and c > 0:
             _union_first(parent, i, i - 1)
@@ -196,12 +194,9 @@ def loose_ends(s_flat, cells, h, w):  # type: ignore[no-untyped-def]
     """The ``cells`` (flat, skeleton cells) with at most one 8-neighbour in the skeleton ``s_flat``."""
     out = np.empty(cells.size, dtype=np.int64)
     n = 0
-    row_start, row_end, r = 0, 0, 0  # the row of the cell before: a division only where the row changes
+    r = row_start = 0
     for f in cells:
-        if f < row_start or f >= row_end:
-            r = f // w
-            row_start = r * w
-            row_end = row_start + w
+        r, row_start = row_of(f, w, r, row_start)
         c = f - row_start
         if 0 < r < h - 1 and 0 < c < w - 1:  # away from the border: its 3 x 3 window, unrolled
             count = s_flat[f] + s_flat[f - w - 1] + s_flat[f - w] + s_flat[f - w + 1] + s_flat[f - 1]
@@ -287,12 +282,9 @@ def near_passable(cells, h, w, reach, free_flat, s_flat, r_flat, split):  # type
     hi = np.empty(order.size, dtype=np.int64)
     row = np.empty(order.size, dtype=np.int64)
     n = 0
-    row_start, row_end, r = 0, 0, 0  # the cells are sorted: a division per row, not per cell
+    r = row_start = 0
     for f in order:
-        if f >= row_end:
-            r = f // w
-            row_start = r * w
-            row_end = row_start + w
+        r, row_start = row_of(f, w, r, row_start)
         c = f - row_start
         a, b = max(c - reach, 0), min(c + reach, w - 1)
         if n > 0 and row[n - 1] == r and a <= hi[n - 1] + 1:

@@ -30,6 +30,7 @@ from companion.maps.cell_search import (
     contacts,
     dial,
     neighbours,
+    row_of,
     spanning_forest,
     step_half,
     trace_links,
@@ -144,13 +145,9 @@ def _voronoi_contacts(h, w, cells, labels_flat, group_of_label, prob_flat, floor
     step_cost = np.empty(8 * n, dtype=np.float64)
     n_steps = 0
     by_group = np.zeros(n, dtype=np.bool_)
-    row_start = row_end = 0  # the current row's flat span (the cells are sorted: a division per row)
-    r = 0
+    r = row_start = 0
     for i in range(n):
-        if cells[i] >= row_end:
-            r = cells[i] // w
-            row_start = r * w
-            row_end = row_start + w
+        r, row_start = row_of(cells[i], w, r, row_start)
         c = cells[i] - row_start
         for k in range(8):
             rr, cc = r + DR[k], c + DC[k]

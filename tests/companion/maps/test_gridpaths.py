@@ -10,7 +10,7 @@ from scipy.cluster.hierarchy import DisjointSet
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
-from companion.maps.cell_search import neighbours, spanning_forest
+from companion.maps.cell_search import neighbours, row_of, spanning_forest
 from companion.maps.gridpaths import (
     nearest_path,
     shortest_path,
@@ -231,3 +231,14 @@ def test_spanning_forest_is_scipys_minimum_spanning_forest() -> None:
     # A triangle of equal costs: the two first pairs in (lo, hi) order.
     lo, hi = np.array([1, 0, 0]), np.array([2, 2, 1])
     assert spanning_forest(lo, hi, np.lexsort((hi, lo, np.ones(3))), 3).tolist() == [False, True, True]
+
+
+def test_row_of_is_divmod_for_cells_in_any_order() -> None:
+    rng = np.random.default_rng(7)
+    for w in (1, 3, 64, 97):
+        cells = np.sort(rng.choice(w * 40, size=min(200, w * 40), replace=False))
+        for order in (cells, rng.permutation(cells)):  # in order (a division per row) or not
+            r = start = 0
+            for f in order.tolist():
+                r, start = row_of(f, w, r, start)
+                assert (r, f - start) == divmod(f, w)
