@@ -42,6 +42,7 @@ from companion.maps.dungeon import DungeonParams, generate_dungeons
 from companion.maps.grid import OccupancyGrid
 from companion.maps.indoor import generate_indoor_map
 from companion.maps.io import load_map
+from companion.maps.maze import generate_maze
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.roadmap.grid_astar import grid_astar
 from companion.roadmap.planners import PlannerOptions, make_planner
@@ -96,28 +97,8 @@ def random_obstacles(size: int, fraction: float, seed: int) -> OccupancyGrid:
 
 def maze(size: int, corridor: int, seed: int) -> OccupancyGrid:
     """A ``size``² perfect maze with corridors ``corridor`` cells wide and walls one cell thick (as
-    MovingAI's maze-512-512-2), carved by a depth-first walk."""
-    rng = np.random.default_rng(seed)
-    pitch = corridor + 1
-    n = (size - 1) // pitch
-    occupied = np.ones((size, size), dtype=np.uint8)
-    seen = np.zeros((n, n), dtype=bool)
-    stack = [(0, 0)]
-    seen[0, 0] = True
-    occupied[1 : 1 + corridor, 1 : 1 + corridor] = 0
-    while stack:
-        i, j = stack[-1]
-        steps = [(i + a, j + b) for a, b in ((0, 1), (1, 0), (0, -1), (-1, 0))]
-        steps = [(a, b) for a, b in steps if 0 <= a < n and 0 <= b < n and not seen[a, b]]
-        if not steps:
-            stack.pop()
-            continue
-        a, b = steps[int(rng.integers(len(steps)))]
-        seen[a, b] = True
-        r0, c0 = min(i, a) * pitch + 1, min(j, b) * pitch + 1  # the two cells and the wall between
-        occupied[r0 : r0 + corridor + (a != i) * pitch, c0 : c0 + corridor + (b != j) * pitch] = 0
-        stack.append((a, b))
-    return OccupancyGrid.from_obstacles(occupied)
+    MovingAI's maze-512-512-2)."""
+    return OccupancyGrid.from_obstacles(generate_maze(size, corridor, np.random.default_rng(seed)))
 
 
 def shared_maps() -> dict[str, OccupancyGrid]:

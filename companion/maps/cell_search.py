@@ -13,7 +13,8 @@ repair (:func:`companion.maps.gridpaths.spanning_paths`) and of the SkelUnet fra
 * :func:`contacts`: the forward steps between cells reached from different seeds' groups;
 * :func:`trace`: a search's path back from a node, from its predecessors; :func:`trace_links`: the paths
   of many links through two contacting fronts, concatenated;
-* :func:`root`: a union-find's root (path halving); :func:`spanning_forest`: Kruskal over a list of pairs
+* :func:`root`: a union-find's root (path halving); :func:`union_by_size`: its merge (scipy's rules);
+  :func:`spanning_forest`: Kruskal over a list of pairs
   in the order the caller sorted them by cost (the links of the join and of ``gridpaths.spanning_paths``);
 * :func:`heap_push`, :func:`heap_pop`: the binary heap of the A* searches (grid and roadmap), ordered by
   key, ties to the larger tie value (an A*'s deeper entry, so equal-f ties in open space are not all
@@ -39,6 +40,7 @@ __all__ = [
     "trace",
     "trace_links",
     "root",
+    "union_by_size",
     "spanning_forest",
     "heap_push",
     "heap_pop",
@@ -283,6 +285,21 @@ def root(parent, x):  # type: ignore[no-untyped-def]
         parent[x] = parent[parent[x]]
         x = parent[x]
     return x
+
+
+@numba.njit(cache=True, nogil=True)
+def union_by_size(parent, size, x, y):  # type: ignore[no-untyped-def]
+    """Merge the sets of ``x`` and ``y`` in the union-find ``parent`` with set sizes ``size`` (both int (N,),
+    in place): the larger set's root stays the root, between equal sizes the smaller root (the rules of
+    ``scipy.cluster.hierarchy.DisjointSet``). Returns whether they were apart."""
+    a, b = root(parent, x), root(parent, y)
+    if a == b:
+        return False
+    if size[a] < size[b] or (size[a] == size[b] and b < a):
+        a, b = b, a
+    parent[b] = a
+    size[a] += size[b]
+    return True
 
 
 @numba.njit(cache=True, nogil=True)

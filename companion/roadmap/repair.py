@@ -21,7 +21,7 @@ import numba
 import numpy as np
 
 from companion.maps.arrays import unique_sorted
-from companion.maps.cell_search import root
+from companion.maps.cell_search import root, union_by_size
 from companion.maps.gridpaths import spanning_links
 from companion.maps.regions import region_boxes
 from companion.roadmap.collision import segments_collide
@@ -216,14 +216,10 @@ def _corner_bridges(free, vertex_at, cells, ids, vertex_label, names, parent, si
             else:
                 continue
             label_u = vertex_label[u] if u < vertex_label.size else new_label[u - next_id]
-            a = root(parent, np.searchsorted(names, vertex_label[ids[i]]))
-            b = root(parent, np.searchsorted(names, label_u))
-            if a == b:
+            if not union_by_size(
+                parent, size, np.searchsorted(names, vertex_label[ids[i]]), np.searchsorted(names, label_u)
+            ):
                 continue
-            if size[a] < size[b] or (size[a] == size[b] and b < a):
-                a, b = b, a
-            parent[b] = a
-            size[a] += size[b]
             k = next_id + m
             vertex_at[br, bc] = k
             new_cells[m, 0], new_cells[m, 1] = br, bc
@@ -240,14 +236,7 @@ def _merge_pairs(parent, size, xa, xb):  # type: ignore[no-untyped-def]
     ``scipy.cluster.hierarchy.DisjointSet`` does), in place; bool (K,): which pairs joined two sets."""
     merged = np.zeros(xa.size, dtype=np.bool_)
     for k in range(xa.size):
-        a, b = root(parent, xa[k]), root(parent, xb[k])
-        if a == b:
-            continue
-        if size[a] < size[b] or (size[a] == size[b] and b < a):
-            a, b = b, a
-        parent[b] = a
-        size[a] += size[b]
-        merged[k] = True
+        merged[k] = union_by_size(parent, size, xa[k], xb[k])
     return merged
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from companion.maps.cell_search import root, row_of
+from companion.maps.cell_search import root, row_of, union_by_size
 
 __all__ = [
     "add_links",
@@ -125,18 +125,6 @@ def _union_first(parent, x, y):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True, nogil=True)
-def _merge(parent, size, x, y):  # type: ignore[no-untyped-def]
-    """Union by size; between equal sizes the set whose root comes first stays the root."""
-    a, b = root(parent, x), root(parent, y)
-    if a == b:
-        return
-    if size[a] < size[b] or (size[a] == size[b] and b < a):
-        a, b = b, a
-    parent[b] = a
-    size[a] += size[b]
-
-
-@numba.njit(cache=True, nogil=True)
 def add_links(path_cells, offsets, group_a, group_b, active, s_flat, s_lab_flat, cells, alive, h, w):  # type: ignore[no-untyped-def]
     """Add the links' cells to the skeleton and merge the pieces they join, in place.
 
@@ -157,7 +145,7 @@ def add_links(path_cells, offsets, group_a, group_b, active, s_flat, s_lab_flat,
         for i in range(offsets[k], offsets[k + 1]):
             s_flat[path_cells[i]] = True
             s_lab_flat[path_cells[i]] = label
-        _merge(parent, size, group_a[k], group_b[k])
+        union_by_size(parent, size, group_a[k], group_b[k])
     m = path_cells.size
     own = np.empty(m, dtype=np.int64)
     for i in range(m):
@@ -175,7 +163,7 @@ def add_links(path_cells, offsets, group_a, group_b, active, s_flat, s_lab_flat,
                     continue
                 nb = s_lab_flat[r * w + c]
                 if nb != own[i] and alive[nb]:
-                    _merge(parent, size, pos[own[i]], pos[nb])
+                    union_by_size(parent, size, pos[own[i]], pos[nb])
     root_of = np.arange(alive.size)
     for j in range(n_a):
         root_of[active[j]] = active[root(parent, j)]

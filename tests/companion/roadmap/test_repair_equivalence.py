@@ -18,6 +18,7 @@ from companion.maps.dungeon import generate_dungeons
 from companion.maps.grid import OccupancyGrid
 from companion.maps.indoor import generate_indoor_maps
 from companion.maps.io import load_map
+from companion.maps.maze import generate_maze
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions, sample_queries
 from companion.roadmap.collision import segments_collide
 from companion.roadmap.components import component_ids
@@ -284,30 +285,6 @@ def test_speck_seeds_are_the_transform_s(monkeypatch) -> None:
     assert specks > 2000
 
 
-def _maze(size: int, corridor: int, rng: np.random.Generator) -> np.ndarray:
-    """Occupied uint8 (size, size): a perfect maze, corridors ``corridor`` wide, walls one cell."""
-    pitch = corridor + 1
-    n = (size - 1) // pitch
-    occupied = np.ones((size, size), dtype=np.uint8)
-    seen = np.zeros((n, n), dtype=bool)
-    stack = [(0, 0)]
-    seen[0, 0] = True
-    occupied[1 : 1 + corridor, 1 : 1 + corridor] = 0
-    while stack:
-        i, j = stack[-1]
-        steps = [(i + a, j + b) for a, b in ((0, 1), (1, 0), (0, -1), (-1, 0))]
-        steps = [(a, b) for a, b in steps if 0 <= a < n and 0 <= b < n and not seen[a, b]]
-        if not steps:
-            stack.pop()
-            continue
-        a, b = steps[int(rng.integers(len(steps)))]
-        seen[a, b] = True
-        r0, c0 = min(i, a) * pitch + 1, min(j, b) * pitch + 1
-        occupied[r0 : r0 + corridor + (a != i) * pitch, c0 : c0 + corridor + (b != j) * pitch] = 0
-        stack.append((a, b))
-    return occupied
-
-
 def test_a_corner_bridge_joins_a_diagonal_step_beside_a_wall() -> None:
     """Two vertices diagonal to each other beside a wall's corner (the segment grazes it): one vertex in
     the free cell beside both, two edge steps, nothing else."""
@@ -334,7 +311,11 @@ def test_corner_bridges_on_mazes_and_random_maps(monkeypatch) -> None:
         return np.zeros((0, 2), dtype=np.int64), np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64)
 
     rng = np.random.default_rng(75)
-    grids = [_maze(64, 1, rng), _maze(96, 2, rng), (rng.random((64, 64)) < 0.3).astype(np.uint8)]
+    grids = [
+        generate_maze(64, 1, rng),
+        generate_maze(96, 2, rng),
+        (rng.random((64, 64)) < 0.3).astype(np.uint8),
+    ]
     corners = 0
     for occupied in grids:
         grid = OccupancyGrid.from_obstacles(occupied)
