@@ -129,30 +129,42 @@ class OnnxSkelUnet:
             )
         return self._run(obstacle)
 
-    def _run(self, obstacle: np.ndarray, planes: np.ndarray | None = None) -> np.ndarray:
-        h, w = obstacle.shape[1:]
-        x = model_input(obstacle, self.arch) if planes is None else planes
+    def _run(self, obstacle: np.ndarray) -> np.ndarray:
+        return self._run_input(model_input(obstacle, self.arch), obstacle.shape[1:])
+
+    def _run_input(self, x: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+        """Probabilities (N, H, W) from the input planes ``x`` of maps (H, W) = ``shape``."""
+        h, w = shape
         y = self.session.run([OUTPUT_NAME], {INPUT_NAME: x})[0]
         if y.shape[2:] == (h, w):
             return y[:, 0]
         return np.ascontiguousarray(y[:, 0, :h, :w])
 
-    def probability_and_reach(self, free: np.ndarray) -> tuple[np.ndarray, int | None]:
-        """(:meth:`probability` of one free mask, the largest chessboard distance in cells from a free
-        cell to the nearest wall), the distance read off the network's own ``dist_chessboard`` plane,
-        which saves the skeletonizer's validity check a second distance transform. The plane is clipped
-        at ``features.CLIP_CELLS``, so a value of that size means "at least"; None if the architecture
-        has no such plane."""
+    def input_and_reach(self, free: np.ndarray) -> tuple[np.ndarray, int | None]:
+        """(the network's input planes for one free mask bool (H, W), float32 (1, C, H', W'); the largest
+        chessboard distance in cells from a free cell to the nearest wall). The distance is read off the
+        ``dist_chessboard`` plane, which saves the skeletonizer's validity check a second distance
+        transform, and it comes before the graph runs, so a caller can skip the graph where the map is
+        out of the model's range. The plane is clipped at ``features.CLIP_CELLS``, so a value of that
+        size means "at least"; None if the architecture has no such plane."""
         free = np.asarray(free, dtype=bool)
         if not free.any():
             raise InputError("the map has no free space")
-        obstacle = (~free)[None]
-        planes = model_input(obstacle, self.arch)
+        planes = model_input((~free)[None], self.arch)
         reach = None
         if "dist_chessboard" in self.arch.inputs:
             plane = planes[0, self.arch.inputs.index("dist_chessboard")]
             reach = int(round(float(plane.max()) * CELLS_PER_METRE))
-        return self._run(obstacle, planes)[0], reach
+        return planes, reach
+
+    def probability_of_input(self, planes: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+        """Probabilities float32 (H, W) from :meth:`input_and_reach`'s planes of a map (H, W) = ``shape``."""
+        return self._run_input(planes, shape)[0]
+
+    def probability_and_reach(self, free: np.ndarray) -> tuple[np.ndarray, int | None]:
+        """(:meth:`probability` of one free mask, the reach of :meth:`input_and_reach`)."""
+        planes, reach = self.input_and_reach(free)
+        return self.probability_of_input(planes, np.shape(free)), reach
 
     def probability(self, free: np.ndarray) -> np.ndarray:
         """Probabilities float32 (H, W) for one free mask bool (H, W), True = free."""

@@ -98,22 +98,32 @@ class SkelUnetSkeletonizer:
 
     def skeletonize(self, free: np.ndarray) -> np.ndarray:
         """Cells with probability >= ``threshold``; with ``join``, one piece per free region
-        (``join.join_fragments``), as the Zhang-Suen target has; too-wide regions: Zhang-Suen."""
+        (``join.join_fragments``), as the Zhang-Suen target has; too-wide regions: Zhang-Suen. Where every
+        region is too wide the network does not run (its output would all be replaced), unless the join
+        needs its probabilities (a region left without a skeleton cell or in several pieces)."""
         free = check_free_mask(free)
-        prob, reach = self.runner.probability_and_reach(free)
-        skel = (prob >= self.threshold) & free
+        planes, reach = self.runner.input_and_reach(free)
         wide = self._too_wide(free, reach)
         self.fallback_regions = 0
-        if wide is not None:
-            wide_mask, self.fallback_regions = wide
-            skel[wide_mask] = zhang_suen(free & wide_mask)[wide_mask]
-        if not self.join:
-            return skel
-        return join_fragments(skel, prob, free)
+        if wide is None:
+            prob = self.runner.probability_of_input(planes, free.shape)
+            skel = (prob >= self.threshold) & free
+            return join_fragments(skel, prob, free) if self.join else skel
+        wide_mask, self.fallback_regions, every_region = wide
+        if every_region:
+            skel = zhang_suen(free) & free
+            if not self.join:
+                return skel
+            return join_fragments(skel, lambda: self.runner.probability_of_input(planes, free.shape), free)
+        prob = self.runner.probability_of_input(planes, free.shape)
+        skel = (prob >= self.threshold) & free
+        skel[wide_mask] = zhang_suen(free & wide_mask)[wide_mask]
+        return join_fragments(skel, prob, free) if self.join else skel
 
-    def _too_wide(self, free: np.ndarray, reach: int | None = None) -> tuple[np.ndarray, int] | None:
-        """(cells of the free regions wider than the training range, their count), or None if none is.
-        ``reach``: the widest free cell's distance as the network's input plane holds it (clipped)."""
+    def _too_wide(self, free: np.ndarray, reach: int | None = None) -> tuple[np.ndarray, int, bool] | None:
+        """(cells of the free regions wider than the training range, their count, whether that is every
+        region), or None if none is. ``reach``: the widest free cell's distance as the network's input
+        plane holds it (clipped)."""
         if self.max_wall_distance_cells is None:
             return None
         if reach is not None and reach < CLIP_CELLS and reach <= self.max_wall_distance_cells:
@@ -126,7 +136,8 @@ class SkelUnetSkeletonizer:
         widest = np.asarray(ndimage.maximum(dist, labels, index=np.arange(n + 1)))
         too_wide = widest > self.max_wall_distance_cells
         too_wide[0] = False
-        return too_wide[labels], int(too_wide.sum())
+        count = int(too_wide.sum())
+        return too_wide[labels], count, count == n
 
 
 register_skeletonizer("skelunet", SkelUnetSkeletonizer)

@@ -140,26 +140,75 @@ def test_reach_from_the_input_plane_matches_a_fresh_distance_transform():
         assert reach == int(wall_distance_cells(free).max())
 
 
-def test_skeletonize_with_reach_equals_the_two_transform_path():
-    """The validity check read off the input plane gives the same skeleton, fallback included."""
+def _reference_skeleton(skel: SkelUnetSkeletonizer, free: np.ndarray) -> np.ndarray:
+    """The runtime skeleton the long way: the network always, its own distance transform for the range."""
     from companion.skeleton.classic import zhang_suen
     from companion.skeleton.join import join_fragments
 
+    prob = skel.runner.probability(free)
+    raw = (prob >= 0.5) & free
+    wide = skel._too_wide(free)  # no reach: the separate distance transform
+    if wide is not None:
+        raw[wide[0]] = zhang_suen(free & wide[0])[wide[0]]
+    return join_fragments(raw, prob, free)
+
+
+def _hall(side: int = 96) -> np.ndarray:
+    hall = np.zeros((side, side), bool)
+    hall[4 : side - 4, 4 : side - 4] = True  # 44 cells from the walls at 96: wider than the 25-cell range
+    return hall
+
+
+def test_skeletonize_with_reach_equals_the_two_transform_path():
+    """The validity check read off the input plane gives the same skeleton, fallback included."""
     skel = SkelUnetSkeletonizer(device="cpu")
-    hall = np.zeros((96, 96), bool)
-    hall[4:92, 4:92] = True  # 44 cells from the walls: wider than the model's 25-cell range
     maps, _ = generate_dungeons(10, seed=32)
-    for free in [hall, *(m == 0 for m in maps)]:
-        prob = skel.runner.probability(free)
-        raw = (prob >= 0.5) & free
-        wide = skel._too_wide(free)  # no reach: the separate distance transform
-        if wide is not None:
-            raw[wide[0]] = zhang_suen(free & wide[0])[wide[0]]
-        expected = join_fragments(raw, prob, free)
+    for free in [_hall(), *(m == 0 for m in maps)]:
+        expected = _reference_skeleton(skel, free)
         assert np.array_equal(skel.skeletonize(free), expected)
+        wide = skel._too_wide(free)
         assert skel.fallback_regions == (0 if wide is None else wide[1])
-    skel.skeletonize(hall)
+    skel.skeletonize(_hall())
     assert skel.fallback_regions == 1
+
+
+class _CountingSession:
+    """The runner's onnxruntime session, counting its runs."""
+
+    def __init__(self, session) -> None:
+        self.session, self.runs = session, 0
+
+    def run(self, *args, **kwargs):
+        self.runs += 1
+        return self.session.run(*args, **kwargs)
+
+
+def test_the_network_does_not_run_where_every_region_is_too_wide():
+    """Where every free region is wider than the model's range, Zhang-Suen replaces all of the network's
+    output: the network is not run, and the skeleton is the one the long way gives. Where any region is
+    in range it runs once."""
+    skel = SkelUnetSkeletonizer(device="cpu")
+    skel.runner = OnnxSkelUnet(DEFAULT_MODEL_PATH, device="cpu")  # a private one: its session is wrapped
+    counting = _CountingSession(skel.runner.session)
+    skel.runner.session = counting
+    maps, _ = generate_dungeons(12, seed=33)
+    scaled = [np.kron(m, np.ones((4, 4), m.dtype)) == 0 for m in maps[:8]]  # 256² dungeons, rooms 4× wider
+    two_halls = np.zeros((96, 200), bool)
+    two_halls[4:92, 4:96] = two_halls[4:92, 104:196] = True
+    hall_and_room = np.zeros((96, 140), bool)
+    hall_and_room[4:92, 4:92] = hall_and_room[10:30, 100:130] = True  # the room is in range
+    skipped = 0
+    for free in [_hall(), two_halls, hall_and_room, *scaled, *(m == 0 for m in maps)]:
+        wide = skel._too_wide(free)
+        every = wide is not None and wide[2]
+        before = counting.runs
+        out = skel.skeletonize(free)
+        assert counting.runs - before == (0 if every else 1)
+        assert np.array_equal(out, _reference_skeleton(skel, free))
+        assert skel.fallback_regions == (0 if wide is None else wide[1])
+        skipped += int(every)
+    assert skipped >= 10, skipped  # the halls and the scaled dungeons
+    assert skel.fallback_regions == 0  # the last case, a dungeon, is in range
 
 
 def test_a_model_without_the_chessboard_plane_still_checks_its_range():
