@@ -11,7 +11,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from scipy import ndimage
 
 from companion.errors import InputError
 from companion.maps.grid import PAPER_RESOLUTION_M
@@ -133,8 +132,8 @@ class SkelUnetSkeletonizer:
             return None
         # Regions as the Zhang-Suen target counts them (8-connected, companion.maps.regions).
         labels, n = free_regions(free, connectivity=SKELETON_CONNECTIVITY)
-        widest = np.asarray(ndimage.maximum(dist, labels, index=np.arange(n + 1)))
-        too_wide = widest > self.max_wall_distance_cells
+        too_wide = np.zeros(n + 1, dtype=bool)  # a region is too wide where any of its cells is
+        too_wide[labels[dist > self.max_wall_distance_cells]] = True
         too_wide[0] = False
         count = int(too_wide.sum())
         return too_wide[labels], count, count == n
