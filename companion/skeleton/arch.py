@@ -186,6 +186,23 @@ class FoldUnetArch:
     def multiple_px(self) -> int:
         return 2 ** len(self.widths)
 
+    @property
+    def receptive_radius_px(self) -> int:
+        """An upper bound in map cells on how far from an output cell an input cell can change it (every
+        3×3 convolution adds its dilation times its level's stride, a stride-2 one and a nearest upsampling
+        the coarser stride, the 4×4 stem and the depth-to-space head 2 each): a window of the map that holds
+        this many cells around the cells wanted gives them the whole map's output (50 for skelunet-fast,
+        which measures bit-identical from 40)."""
+        w, c = self.widths, self.convs
+        stride = [2 ** (i + 1) for i in range(len(w))]  # of each level, in map cells
+        radius = 2 + c[0] * stride[0]  # the stem, the further level-0 convolutions
+        for i in range(1, len(w)):
+            radius += stride[i] + (c[i] - 1) * stride[i]  # the stride-2 convolution, the rest
+        for i in reversed(range(len(w) - 1)):
+            dilations = [2**j if self.top_dilated else 1 for j in range(self.top_convs)] if i == 0 else [1]
+            radius += stride[i + 1] + sum(dilations) * stride[i]  # the upsampling, the convolutions
+        return radius + 2
+
     def padding_for(self, size_px: int) -> tuple[int, int]:
         """(before, after) obstacle padding: none before, up to the next multiple of ``multiple_px`` after."""
         if size_px < 1:

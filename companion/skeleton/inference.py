@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from companion.errors import InputError, ModelError
-from companion.skeleton.arch import get_arch
+from companion.skeleton.arch import FoldUnetArch, get_arch
 from companion.skeleton.features import CELLS_PER_METRE, model_input
 
 __all__ = [
@@ -157,9 +157,34 @@ class OnnxSkelUnet:
             reach = int(round(float(plane.max()) * CELLS_PER_METRE))
         return planes, reach
 
-    def probability_of_input(self, planes: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-        """Probabilities float32 (H, W) from :meth:`input_and_reach`'s planes of a map (H, W) = ``shape``."""
-        return self._run_input(planes, shape)[0]
+    def probability_of_input(
+        self, planes: np.ndarray, shape: tuple[int, int], within: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Probabilities float32 (H, W) from :meth:`input_and_reach`'s planes of a map (H, W) = ``shape``.
+
+        ``within`` bool (H, W): only those cells' probabilities are wanted, every other cell gets 0. The
+        graph then runs on the smallest window of the planes that holds them and the architecture's
+        receptive radius around them (aligned to its strides), which gives them the whole map's values
+        bit for bit (tested), and not at all where ``within`` is empty."""
+        if within is None:
+            return self._run_input(planes, shape)[0]
+        out = np.zeros(shape, dtype=np.float32)
+        rows, cols = np.flatnonzero(within.any(axis=1)), np.flatnonzero(within.any(axis=0))
+        if rows.size == 0:
+            return out
+        if not isinstance(self.arch, FoldUnetArch):  # the paper's valid convolutions: the whole map
+            np.copyto(out, self._run_input(planes, shape)[0], where=within)
+            return out
+        radius, step = self.arch.receptive_radius_px, self.arch.multiple_px
+        h_in, w_in = planes.shape[2:]
+        r0, c0 = max(int(rows[0]) - radius, 0) // step * step, max(int(cols[0]) - radius, 0) // step * step
+        r1 = min(-(-(int(rows[-1]) + 1 + radius) // step) * step, h_in)
+        c1 = min(-(-(int(cols[-1]) + 1 + radius) // step) * step, w_in)
+        h, w = min(r1, shape[0]) - r0, min(c1, shape[1]) - c0
+        y = self._run_input(np.ascontiguousarray(planes[:, :, r0:r1, c0:c1]), (h, w))[0]
+        box = (slice(r0, r0 + h), slice(c0, c0 + w))
+        np.copyto(out[box], y, where=within[box])
+        return out
 
     def probability_and_reach(self, free: np.ndarray) -> tuple[np.ndarray, int | None]:
         """(:meth:`probability` of one free mask, the reach of :meth:`input_and_reach`)."""

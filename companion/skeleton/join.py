@@ -16,8 +16,6 @@ union-find over them, numbered as OpenCV numbers them).
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 
 from companion.skeleton.join_cells import (
@@ -44,7 +42,7 @@ _DILATE_MAX_PX = 64  # up to this radius the search area hugs the pieces (a dila
 
 def join_fragments(
     skeleton: np.ndarray,
-    prob: np.ndarray | Callable[[], np.ndarray],
+    prob: np.ndarray,
     free: np.ndarray,
     *,
     min_fragment_px: int = 3,
@@ -52,9 +50,7 @@ def join_fragments(
 ) -> np.ndarray:
     """Make the skeleton of every free region one piece, as Zhang-Suen's is, at the least added cost.
 
-    ``skeleton`` bool (H, W) ⊂ ``free`` bool (H, W); ``prob`` float (H, W), the model's probabilities,
-    or a function that returns them, called only if some region needs them (one without a skeleton cell,
-    or with several pieces), so that a caller whose skeleton may need no join can skip computing them.
+    ``skeleton`` bool (H, W) ⊂ ``free`` bool (H, W); ``prob`` float (H, W), the model's probabilities.
     In each free region (8-connected) with several 8-connected skeleton pieces, pieces of fewer than
     ``min_fragment_px`` cells are dropped (speckle; never a region's largest piece), and the rest are
     joined by a minimum spanning tree of cheapest 8-connected paths through free cells, a cell costing
@@ -69,22 +65,20 @@ def join_fragments(
 
     skel = np.asarray(skeleton, dtype=bool).copy()
     free = np.asarray(free, dtype=bool)
+    prob = np.asarray(prob)  # float32 from the network; converted per searched cell only
     h, w = free.shape
     n_r, r_lab = cv2.connectedComponents(free.view(np.uint8), connectivity=8)
     r_flat = r_lab.reshape(-1)
     s_flat = skel.reshape(-1)
     s_lab, comp_region, per_region, sizes, cells = _pieces(skel, r_flat, n_r)
     empty = np.flatnonzero(per_region[1:] == 0) + 1
-    if not empty.size and (per_region[1:] <= 1).all():
-        return skel  # one piece in every region: nothing to join, the probabilities are not needed
-    p = np.asarray(prob() if callable(prob) else prob)  # float32 from the network
     if empty.size:
         from scipy import ndimage
 
         boxes = ndimage.find_objects(r_lab)
         for region in empty.tolist():
             box = boxes[region - 1]
-            sub = np.where(r_lab[box] == region, p[box], -1.0)
+            sub = np.where(r_lab[box] == region, prob[box], -1.0)
             r, c = np.unravel_index(int(np.argmax(sub)), sub.shape)  # the first maximum in raster order
             skel[box[0].start + r, box[1].start + c] = True
     if (per_region[1:] <= 1).all():
@@ -108,7 +102,7 @@ def join_fragments(
     # (a fraction of the regions' cells), then also near the loose ends within reach of a minor piece (a
     # gap opens between two ends), then around the minor pieces, the radius doubled until the region is
     # joined: each pass only for the regions still in pieces.
-    prob_flat = p.reshape(-1)
+    prob_flat = prob.reshape(-1)
     free_flat = free.reshape(-1)
     likely = prob_flat >= likely_prob
     np.logical_and(likely, free_flat, out=likely)

@@ -97,9 +97,10 @@ class SkelUnetSkeletonizer:
 
     def skeletonize(self, free: np.ndarray) -> np.ndarray:
         """Cells with probability >= ``threshold``; with ``join``, one piece per free region
-        (``join.join_fragments``), as the Zhang-Suen target has; too-wide regions: Zhang-Suen. Where every
-        region is too wide the network does not run (its output would all be replaced), unless the join
-        needs its probabilities (a region left without a skeleton cell or in several pieces)."""
+        (``join.join_fragments``), as the Zhang-Suen target has; too-wide regions: Zhang-Suen. The network
+        runs only around the regions in range (not at all if there are none); the join sees probability 0
+        in the too-wide regions (their Zhang-Suen skeleton is one piece per region, so it does not join
+        there in practice)."""
         free = check_free_mask(free)
         planes, reach = self.runner.input_and_reach(free)
         wide = self._too_wide(free, reach)
@@ -107,22 +108,16 @@ class SkelUnetSkeletonizer:
         if wide is None:
             prob = self.runner.probability_of_input(planes, free.shape)
             skel = (prob >= self.threshold) & free
-            return join_fragments(skel, prob, free) if self.join else skel
-        wide_mask, self.fallback_regions, every_region = wide
-        if every_region:
-            skel = zhang_suen(free) & free
-            if not self.join:
-                return skel
-            return join_fragments(skel, lambda: self.runner.probability_of_input(planes, free.shape), free)
-        prob = self.runner.probability_of_input(planes, free.shape)
-        skel = (prob >= self.threshold) & free
-        skel[wide_mask] = zhang_suen(free & wide_mask)[wide_mask]
+        else:
+            wide_mask, self.fallback_regions = wide
+            prob = self.runner.probability_of_input(planes, free.shape, within=free & ~wide_mask)
+            skel = (prob >= self.threshold) & free
+            skel[wide_mask] = zhang_suen(free & wide_mask)[wide_mask]
         return join_fragments(skel, prob, free) if self.join else skel
 
-    def _too_wide(self, free: np.ndarray, reach: int | None = None) -> tuple[np.ndarray, int, bool] | None:
-        """(cells of the free regions wider than the training range, their count, whether that is every
-        region), or None if none is. ``reach``: the widest free cell's distance as the network's input
-        plane holds it (clipped)."""
+    def _too_wide(self, free: np.ndarray, reach: int | None = None) -> tuple[np.ndarray, int] | None:
+        """(cells of the free regions wider than the training range, their count), or None if none is.
+        ``reach``: the widest free cell's distance as the network's input plane holds it (clipped)."""
         if self.max_wall_distance_cells is None:
             return None
         if reach is not None and reach < CLIP_CELLS and reach <= self.max_wall_distance_cells:
@@ -135,8 +130,7 @@ class SkelUnetSkeletonizer:
         too_wide = np.zeros(n + 1, dtype=bool)  # a region is too wide where any of its cells is
         too_wide[labels[dist > self.max_wall_distance_cells]] = True
         too_wide[0] = False
-        count = int(too_wide.sum())
-        return too_wide[labels], count, count == n
+        return too_wide[labels], int(too_wide.sum())
 
 
 register_skeletonizer("skelunet", SkelUnetSkeletonizer)

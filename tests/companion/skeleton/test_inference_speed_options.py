@@ -141,13 +141,16 @@ def test_reach_from_the_input_plane_matches_a_fresh_distance_transform():
 
 
 def _reference_skeleton(skel: SkelUnetSkeletonizer, free: np.ndarray) -> np.ndarray:
-    """The runtime skeleton the long way: the network always, its own distance transform for the range."""
+    """The runtime skeleton the long way: the network on the whole map always, its own distance transform
+    for the range, probability 0 outside the regions in range."""
     from companion.skeleton.classic import zhang_suen
     from companion.skeleton.join import join_fragments
 
     prob = skel.runner.probability(free)
-    raw = (prob >= 0.5) & free
     wide = skel._too_wide(free)  # no reach: the separate distance transform
+    if wide is not None:
+        prob = np.where(free & ~wide[0], prob, np.float32(0.0))
+    raw = (prob >= 0.5) & free
     if wide is not None:
         raw[wide[0]] = zhang_suen(free & wide[0])[wide[0]]
     return join_fragments(raw, prob, free)
@@ -173,20 +176,20 @@ def test_skeletonize_with_reach_equals_the_two_transform_path():
 
 
 class _CountingSession:
-    """The runner's onnxruntime session, counting its runs."""
+    """The runner's onnxruntime session, recording the shape of every input it runs on."""
 
     def __init__(self, session) -> None:
-        self.session, self.runs = session, 0
+        self.session, self.shapes = session, []
 
-    def run(self, *args, **kwargs):
-        self.runs += 1
-        return self.session.run(*args, **kwargs)
+    def run(self, outputs, feeds):
+        self.shapes.append(next(iter(feeds.values())).shape[2:])
+        return self.session.run(outputs, feeds)
 
 
-def test_the_network_does_not_run_where_every_region_is_too_wide():
-    """Where every free region is wider than the model's range, Zhang-Suen replaces all of the network's
-    output: the network is not run, and the skeleton is the one the long way gives. Where any region is
-    in range it runs once."""
+def test_the_network_runs_only_around_the_regions_in_range():
+    """Zhang-Suen replaces the network's output in the too-wide regions: the network runs on a window
+    around the regions in range (not at all where there are none), and the skeleton is the one the long
+    way gives."""
     skel = SkelUnetSkeletonizer(device="cpu")
     skel.runner = OnnxSkelUnet(DEFAULT_MODEL_PATH, device="cpu")  # a private one: its session is wrapped
     counting = _CountingSession(skel.runner.session)
@@ -195,20 +198,54 @@ def test_the_network_does_not_run_where_every_region_is_too_wide():
     scaled = [np.kron(m, np.ones((4, 4), m.dtype)) == 0 for m in maps[:8]]  # 256² dungeons, rooms 4× wider
     two_halls = np.zeros((96, 200), bool)
     two_halls[4:92, 4:96] = two_halls[4:92, 104:196] = True
-    hall_and_room = np.zeros((96, 140), bool)
-    hall_and_room[4:92, 4:92] = hall_and_room[10:30, 100:130] = True  # the room is in range
-    skipped = 0
-    for free in [_hall(), two_halls, hall_and_room, *scaled, *(m == 0 for m in maps)]:
+    hall_and_room = np.zeros((200, 140), bool)
+    hall_and_room[4:92, 4:92] = hall_and_room[150:170, 100:130] = True  # the room is in range
+    pocket = _hall(256)
+    pocket[100:110, 100:110] = False
+    pocket[103:107, 103:107] = True  # a pocket of free space inside a pillar of the hall
+    skipped = windowed = 0
+    for free in [_hall(), two_halls, hall_and_room, pocket, *scaled, *(m == 0 for m in maps)]:
         wide = skel._too_wide(free)
-        every = wide is not None and wide[2]
-        before = counting.runs
+        in_range = free if wide is None else free & ~wide[0]
+        before = len(counting.shapes)
         out = skel.skeletonize(free)
-        assert counting.runs - before == (0 if every else 1)
+        runs = counting.shapes[before:]
+        assert len(runs) == int(in_range.any())
+        padded = tuple(-(-n // 8) * 8 for n in free.shape)
+        if runs and wide is None:
+            assert runs[0] == padded  # the whole map
+        elif runs:
+            assert runs[0][0] <= padded[0] and runs[0][1] <= padded[1]
+            windowed += int(runs[0][0] * runs[0][1] < padded[0] * padded[1])
+        skipped += int(not runs)
         assert np.array_equal(out, _reference_skeleton(skel, free))
         assert skel.fallback_regions == (0 if wide is None else wide[1])
-        skipped += int(every)
     assert skipped >= 10, skipped  # the halls and the scaled dungeons
+    assert windowed >= 2, windowed  # the room beside a hall, the pocket in a pillar
     assert skel.fallback_regions == 0  # the last case, a dungeon, is in range
+
+
+def test_a_window_gives_the_whole_maps_probabilities_bit_for_bit():
+    """The probabilities of a few cells from a window of the input planes (their receptive radius around
+    them) equal the whole map's exactly; with less context around them they do not."""
+    runner = OnnxSkelUnet(DEFAULT_MODEL_PATH, device="cpu")
+    rng = np.random.default_rng(34)
+    maps, _ = generate_dungeons(16, seed=34)
+    free = (np.block([[maps[4 * i + j] for j in range(4)] for i in range(4)]) == 0)[:250, :243]
+    planes, _ = runner.input_and_reach(free)
+    whole = runner.probability_of_input(planes, free.shape)
+    for _ in range(16):
+        within = np.zeros_like(free)
+        r, c = rng.integers(0, free.shape[0]), rng.integers(0, free.shape[1])
+        within[r : r + rng.integers(1, 60), c : c + rng.integers(1, 60)] = True
+        part = runner.probability_of_input(planes, free.shape, within=within)
+        assert np.array_equal(part[within], whole[within])
+        assert not part[~within].any()
+    assert not runner.probability_of_input(planes, free.shape, within=np.zeros_like(free)).any()
+    close = planes[:, :, 96:160, 96:160]  # 24 cells around the 16² block at 120..136
+    near = runner.session.run(None, {"map": np.ascontiguousarray(close)})[0][0, 0, 24:40, 24:40]
+    assert not np.array_equal(near, whole[120:136, 120:136])
+    assert runner.arch.receptive_radius_px == 50
 
 
 def test_a_model_without_the_chessboard_plane_still_checks_its_range():
@@ -220,4 +257,8 @@ def test_a_model_without_the_chessboard_plane_still_checks_its_range():
     _, reach = paper.runner.probability_and_reach(hall)
     assert reach is None  # its one input plane is the obstacle map
     paper.skeletonize(hall)
+    assert paper.fallback_regions == 1
+    hall_and_room = np.zeros((96, 140), bool)
+    hall_and_room[4:92, 4:92] = hall_and_room[10:30, 100:130] = True  # its graph runs on the whole map
+    assert np.array_equal(paper.skeletonize(hall_and_room), _reference_skeleton(paper, hall_and_room))
     assert paper.fallback_regions == 1

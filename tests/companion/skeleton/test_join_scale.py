@@ -227,36 +227,3 @@ def test_join_searches_a_small_part_of_a_large_map(monkeypatch: pytest.MonkeyPat
     out = join_module.join_fragments(skel, prob, free)
     assert (_pieces_per_region(out, free) == 1).all()
     assert sizes and max(sizes) <= 0.1 * free.size, sizes
-
-
-def test_probabilities_are_computed_only_where_a_region_needs_them() -> None:
-    """``prob`` may be a function: the join calls it only where a region has no skeleton cell or several
-    pieces, and then joins exactly as with the array."""
-    sk = get_skeletonizer("skelunet")
-    rng = np.random.default_rng(99)
-    calls = []
-
-    def lazy(prob: np.ndarray):
-        def compute() -> np.ndarray:
-            calls.append(1)
-            return prob
-
-        return compute
-
-    called = skipped = 0
-    for m in _cases()[:40]:
-        free = m == 0
-        prob = sk.probability(free)
-        for skel in (
-            get_skeletonizer("zhang-suen").skeletonize(free),  # one piece per region: no join
-            (prob >= 0.5) & free & (rng.random(free.shape) >= 0.15),  # broken: joined
-            np.zeros_like(free),  # no cell in any region: each gets its most probable one
-        ):
-            calls.clear()
-            out = join_fragments(skel, lazy(prob), free)
-            assert np.array_equal(out, join_fragments(skel, prob, free))
-            needs = not (_pieces_per_region(skel, free) == 1).all()  # a region with 0 or several pieces
-            assert len(calls) == int(needs)
-            called += int(needs)
-            skipped += int(not needs)
-    assert called >= 40 and skipped >= 30, (called, skipped)
