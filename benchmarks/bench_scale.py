@@ -9,8 +9,9 @@ Prints Markdown tables of medians with ratios to peers measured in the same run:
   the stand-ins tile the project's indoor maps and upsample them to that size and cell; the warehouse
   also with a scan's noise, 0.5 % of its cells flipped each way), on the shared
   ROS and MovingAI maps at native size, on two 512² grids like MovingAI's benchmark sets (random 20 %
-  obstacles, a maze with 2-wide corridors), and on a 1024² map tiled from 16 × 16 paper-style dungeons (the
-  network's own regime);
+  obstacles, a maze with 2-wide corridors), on a 768² open field of discs (its large region wider than the
+  network's range: Zhang-Suen there, the network only around what is in range), and on a 1024² map tiled
+  from 16 × 16 paper-style dungeons (the network's own regime);
 * the fragment join (``join_fragments``) against the network's forward pass on a 1024² map tiled from
   16 × 16 paper-style 64² dungeons;
 * grid A* (``grid_astar``) against pyastar2d (C++) and the pure-Python A* this project used before, on
@@ -99,6 +100,18 @@ def maze(size: int, corridor: int, seed: int) -> OccupancyGrid:
     """A ``size``² perfect maze with corridors ``corridor`` cells wide and walls one cell thick (as
     MovingAI's maze-512-512-2)."""
     return OccupancyGrid.from_obstacles(generate_maze(size, corridor, np.random.default_rng(seed)))
+
+
+def open_discs(size: int, seed: int) -> OccupancyGrid:
+    """A ``size``² open field with ``size // 12`` disc obstacles of radius 8 to ``size // 10`` cells (the
+    open character of MovingAI's game maps): its large region is wider than the network's range, so it
+    gets Zhang-Suen, and pockets between overlapping discs may be in range."""
+    rng = np.random.default_rng(seed)
+    occupied = np.zeros((size, size), np.uint8)
+    for _ in range(size // 12):
+        col, row = rng.integers(0, size, 2)
+        cv2.circle(occupied, (int(col), int(row)), int(rng.integers(8, size // 10)), 1, -1)
+    return OccupancyGrid.from_obstacles(occupied)
 
 
 def shared_maps() -> dict[str, OccupancyGrid]:
@@ -274,6 +287,7 @@ def main(argv: list[str] | None = None) -> int:
             # Grids unlike any training map, at the size of MovingAI's benchmark sets.
             grids["random 512² (20 %)"] = random_obstacles(512, 0.2, args.seed)
             grids["maze 512² (2-wide)"] = maze(512, 2, args.seed)
+            grids["open 768² (discs)"] = open_discs(768, args.seed)
         # The network's own regime (paper-scale rooms, no region falls back to Zhang-Suen).
         grids["tiled 16×16 dungeons 1024²"] = tiled_dungeons(16, args.seed)
         builds = {}

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from companion.errors import InputError, ModelError
+from companion.maps.regions import free_regions, region_boxes
 from companion.skeleton.arch import FoldUnetArch, get_arch
 from companion.skeleton.features import CELLS_PER_METRE, model_input
 
@@ -163,27 +164,25 @@ class OnnxSkelUnet:
         """Probabilities float32 (H, W) from :meth:`input_and_reach`'s planes of a map (H, W) = ``shape``.
 
         ``within`` bool (H, W): only those cells' probabilities are wanted, every other cell gets 0. The
-        graph then runs on the smallest window of the planes that holds them and the architecture's
+        graph then runs on windows of the planes, each holding some of them and the architecture's
         receptive radius around them (aligned to its strides), which gives them the whole map's values
-        bit for bit (tested), and not at all where ``within`` is empty."""
+        bit for bit (tested): one window around each of up to ``_MAX_WINDOWS`` pieces of ``within`` where
+        that is fewer cells than one window around all, and none where ``within`` is empty."""
         if within is None:
             return self._run_input(planes, shape)[0]
         out = np.zeros(shape, dtype=np.float32)
-        rows, cols = np.flatnonzero(within.any(axis=1)), np.flatnonzero(within.any(axis=0))
-        if rows.size == 0:
+        if not within.any():
             return out
         if not isinstance(self.arch, FoldUnetArch):  # the paper's valid convolutions: the whole map
             np.copyto(out, self._run_input(planes, shape)[0], where=within)
             return out
-        radius, step = self.arch.receptive_radius_px, self.arch.multiple_px
-        h_in, w_in = planes.shape[2:]
-        r0, c0 = max(int(rows[0]) - radius, 0) // step * step, max(int(cols[0]) - radius, 0) // step * step
-        r1 = min(-(-(int(rows[-1]) + 1 + radius) // step) * step, h_in)
-        c1 = min(-(-(int(cols[-1]) + 1 + radius) // step) * step, w_in)
-        h, w = min(r1, shape[0]) - r0, min(c1, shape[1]) - c0
-        y = self._run_input(np.ascontiguousarray(planes[:, :, r0:r1, c0:c1]), (h, w))[0]
-        box = (slice(r0, r0 + h), slice(c0, c0 + w))
-        np.copyto(out[box], y, where=within[box])
+        windows, labels = _windows(within, planes.shape[2:], self.arch)
+        for k, (r0, r1, c0, c1) in enumerate(windows.tolist()):
+            h, w = min(r1, shape[0]) - r0, min(c1, shape[1]) - c0
+            y = self._run_input(np.ascontiguousarray(planes[:, :, r0:r1, c0:c1]), (h, w))[0]
+            box = (slice(r0, r0 + h), slice(c0, c0 + w))
+            # Only the cells the window was made for: another piece's cells near its edge lack the context.
+            np.copyto(out[box], y, where=within[box] if labels is None else labels[box] == k + 1)
         return out
 
     def probability_and_reach(self, free: np.ndarray) -> tuple[np.ndarray, int | None]:
@@ -197,6 +196,31 @@ class OnnxSkelUnet:
         if not free.any():
             raise InputError("the map has no free space")
         return self.probability_batch((~free)[None])[0]
+
+
+_MAX_WINDOWS = 16  # more pieces to cover (specks all over): one window around them all
+
+
+def _windows(
+    within: np.ndarray, padded: tuple[int, int], arch: FoldUnetArch
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Windows int64 (K, 4) (row_start, row_stop, col_start, col_stop) of the padded input planes
+    (H', W') = ``padded`` that cover the cells of ``within`` (not empty) with ``arch``'s receptive radius
+    around them, aligned to its strides, and the labels of the pieces they were made for: one window per
+    8-connected piece of ``within`` (up to ``_MAX_WINDOWS``; piece k + 1 for window k) where their cells
+    add up to fewer than one window around all of them, else that one (labels None: all of ``within``)."""
+    labels, count = free_regions(within, connectivity=8)
+    boxes = region_boxes(labels, count)[1:]
+    whole = np.concatenate([boxes[:, [0, 2]].min(axis=0), boxes[:, [1, 3]].max(axis=0)])[[0, 2, 1, 3]]
+    radius, step = arch.receptive_radius_px, arch.multiple_px
+    windows = np.vstack([boxes, whole[None]]) if count <= _MAX_WINDOWS else whole[None]
+    windows[:, [0, 2]] = np.maximum(windows[:, [0, 2]] - radius, 0) // step * step
+    windows[:, 1] = np.minimum(-(-(windows[:, 1] + radius) // step) * step, padded[0])
+    windows[:, 3] = np.minimum(-(-(windows[:, 3] + radius) // step) * step, padded[1])
+    cells = (windows[:, 1] - windows[:, 0]) * (windows[:, 3] - windows[:, 2])
+    if len(windows) > 1 and cells[:-1].sum() < cells[-1]:
+        return windows[:-1], labels
+    return windows[-1:], None
 
 
 @lru_cache(maxsize=4)

@@ -203,25 +203,31 @@ def test_the_network_runs_only_around_the_regions_in_range():
     pocket = _hall(256)
     pocket[100:110, 100:110] = False
     pocket[103:107, 103:107] = True  # a pocket of free space inside a pillar of the hall
-    skipped = windowed = 0
-    for free in [_hall(), two_halls, hall_and_room, pocket, *scaled, *(m == 0 for m in maps)]:
+    corners = np.zeros((320, 320), bool)
+    corners[60:260, 60:260] = True  # a hall, and a room in range in two far corners
+    corners[2:22, 2:30] = corners[290:316, 296:318] = True
+    skipped = windowed = several = 0
+    for free in [_hall(), two_halls, hall_and_room, pocket, corners, *scaled, *(m == 0 for m in maps)]:
         wide = skel._too_wide(free)
         in_range = free if wide is None else free & ~wide[0]
         before = len(counting.shapes)
         out = skel.skeletonize(free)
         runs = counting.shapes[before:]
-        assert len(runs) == int(in_range.any())
         padded = tuple(-(-n // 8) * 8 for n in free.shape)
-        if runs and wide is None:
-            assert runs[0] == padded  # the whole map
-        elif runs:
-            assert runs[0][0] <= padded[0] and runs[0][1] <= padded[1]
-            windowed += int(runs[0][0] * runs[0][1] < padded[0] * padded[1])
+        if wide is None:
+            assert runs == [padded]  # the whole map, once
+        else:
+            assert bool(runs) == in_range.any()
+            cells = sum(h * w for h, w in runs)
+            assert cells <= padded[0] * padded[1]
+            windowed += int(0 < cells < padded[0] * padded[1])
+            several += int(len(runs) > 1)
         skipped += int(not runs)
         assert np.array_equal(out, _reference_skeleton(skel, free))
         assert skel.fallback_regions == (0 if wide is None else wide[1])
     assert skipped >= 10, skipped  # the halls and the scaled dungeons
-    assert windowed >= 2, windowed  # the room beside a hall, the pocket in a pillar
+    assert windowed >= 3, windowed  # the room beside a hall, the pocket in a pillar, the corners
+    assert several >= 1, several  # the corners: a window each
     assert skel.fallback_regions == 0  # the last case, a dungeon, is in range
 
 
@@ -234,10 +240,11 @@ def test_a_window_gives_the_whole_maps_probabilities_bit_for_bit():
     free = (np.block([[maps[4 * i + j] for j in range(4)] for i in range(4)]) == 0)[:250, :243]
     planes, _ = runner.input_and_reach(free)
     whole = runner.probability_of_input(planes, free.shape)
-    for _ in range(16):
+    for k in range(16):
         within = np.zeros_like(free)
-        r, c = rng.integers(0, free.shape[0]), rng.integers(0, free.shape[1])
-        within[r : r + rng.integers(1, 60), c : c + rng.integers(1, 60)] = True
+        for _ in range(1 + k % 4):  # one to four pieces: a window each, or one around them all
+            r, c = rng.integers(0, free.shape[0]), rng.integers(0, free.shape[1])
+            within[r : r + rng.integers(1, 40), c : c + rng.integers(1, 40)] = True
         part = runner.probability_of_input(planes, free.shape, within=within)
         assert np.array_equal(part[within], whole[within])
         assert not part[~within].any()
