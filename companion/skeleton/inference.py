@@ -141,27 +141,27 @@ class OnnxSkelUnet:
             return y[:, 0]
         return np.ascontiguousarray(y[:, 0, :h, :w])
 
-    def input_and_reach(self, free: np.ndarray) -> tuple[np.ndarray, int | None]:
-        """(the network's input planes for one free mask bool (H, W), float32 (1, C, H', W'); the largest
-        chessboard distance in cells from a free cell to the nearest wall). The distance is read off the
-        ``dist_chessboard`` plane, which saves the skeletonizer's validity check a second distance
-        transform, and it comes before the graph runs, so a caller can skip the graph where the map is
-        out of the model's range. The plane is clipped at ``features.CLIP_CELLS``, so a value of that
-        size means "at least"; None if the architecture has no such plane."""
+    def input_planes(self, free: np.ndarray) -> np.ndarray:
+        """The network's input planes for one free mask bool (H, W): float32 (1, C, H', W'), for
+        :meth:`probability_of_input` (computed apart so that a caller can read them first)."""
         free = np.asarray(free, dtype=bool)
         if not free.any():
             raise InputError("the map has no free space")
-        planes = model_input((~free)[None], self.arch)
-        reach = None
-        if "dist_chessboard" in self.arch.inputs:
-            plane = planes[0, self.arch.inputs.index("dist_chessboard")]
-            reach = int(round(float(plane.max()) * CELLS_PER_METRE))
-        return planes, reach
+        return model_input((~free)[None], self.arch)
+
+    def wall_distance_of_input(self, planes: np.ndarray, shape: tuple[int, int]) -> np.ndarray | None:
+        """Each cell's chessboard distance in cells to the nearest wall, float32 (H, W), read off the
+        ``dist_chessboard`` plane of :meth:`input_planes` (clipped at ``features.CLIP_CELLS``: exact below
+        it, "at least" at it), or None if the architecture has no such plane."""
+        if "dist_chessboard" not in self.arch.inputs:
+            return None
+        plane = planes[0, self.arch.inputs.index("dist_chessboard"), : shape[0], : shape[1]]
+        return plane * np.float32(CELLS_PER_METRE)  # cells / 8 in the plane: exact in float32
 
     def probability_of_input(
         self, planes: np.ndarray, shape: tuple[int, int], within: np.ndarray | None = None
     ) -> np.ndarray:
-        """Probabilities float32 (H, W) from :meth:`input_and_reach`'s planes of a map (H, W) = ``shape``.
+        """Probabilities float32 (H, W) from :meth:`input_planes` of a map (H, W) = ``shape``.
 
         ``within`` bool (H, W): only those cells' probabilities are wanted, every other cell gets 0. The
         graph then runs on windows of the planes, each holding some of them and the architecture's
@@ -184,11 +184,6 @@ class OnnxSkelUnet:
             # Only the cells the window was made for: another piece's cells near its edge lack the context.
             np.copyto(out[box], y, where=within[box] if labels is None else labels[box] == k + 1)
         return out
-
-    def probability_and_reach(self, free: np.ndarray) -> tuple[np.ndarray, int | None]:
-        """(:meth:`probability` of one free mask, the reach of :meth:`input_and_reach`)."""
-        planes, reach = self.input_and_reach(free)
-        return self.probability_of_input(planes, np.shape(free)), reach
 
     def probability(self, free: np.ndarray) -> np.ndarray:
         """Probabilities float32 (H, W) for one free mask bool (H, W), True = free."""

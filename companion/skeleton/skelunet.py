@@ -102,33 +102,33 @@ class SkelUnetSkeletonizer:
         in the too-wide regions (their Zhang-Suen skeleton is one piece per region, so it does not join
         there in practice)."""
         free = check_free_mask(free)
-        planes, reach = self.runner.input_and_reach(free)
-        wide = self._too_wide(free, reach)
+        planes = self.runner.input_planes(free)
+        wide = self._too_wide(free, self.runner.wall_distance_of_input(planes, free.shape))
+        within = None if wide is None else free & ~wide[0]
+        prob = self.runner.probability_of_input(planes, free.shape, within=within)
+        skel = (prob >= self.threshold) & free
         self.fallback_regions = 0
-        if wide is None:
-            prob = self.runner.probability_of_input(planes, free.shape)
-            skel = (prob >= self.threshold) & free
-        else:
+        if wide is not None:
             wide_mask, self.fallback_regions = wide
-            prob = self.runner.probability_of_input(planes, free.shape, within=free & ~wide_mask)
-            skel = (prob >= self.threshold) & free
             skel[wide_mask] = zhang_suen(free & wide_mask)[wide_mask]
         return join_fragments(skel, prob, free) if self.join else skel
 
-    def _too_wide(self, free: np.ndarray, reach: int | None = None) -> tuple[np.ndarray, int] | None:
+    def _too_wide(self, free: np.ndarray, dist: np.ndarray | None = None) -> tuple[np.ndarray, int] | None:
         """(cells of the free regions wider than the training range, their count), or None if none is.
-        ``reach``: the widest free cell's distance as the network's input plane holds it (clipped)."""
-        if self.max_wall_distance_cells is None:
+        ``dist``: the cells' wall distances as the network's input plane holds them (clipped at
+        ``CLIP_CELLS``), used where the range lies below the clip; else a distance transform of its own."""
+        limit = self.max_wall_distance_cells
+        if limit is None:
             return None
-        if reach is not None and reach < CLIP_CELLS and reach <= self.max_wall_distance_cells:
-            return None  # in range: no second distance transform needed
-        dist = wall_distance_cells(free)  # outside the map is wall, as for Zhang-Suen
-        if dist.max() <= self.max_wall_distance_cells:
+        if dist is None or limit >= CLIP_CELLS:
+            dist = wall_distance_cells(free)  # outside the map is wall, as for Zhang-Suen
+        beyond = dist > limit
+        if not beyond.any():
             return None
         # Regions as the Zhang-Suen target counts them (8-connected, companion.maps.regions).
         labels, n = free_regions(free, connectivity=SKELETON_CONNECTIVITY)
         too_wide = np.zeros(n + 1, dtype=bool)  # a region is too wide where any of its cells is
-        too_wide[labels[dist > self.max_wall_distance_cells]] = True
+        too_wide[labels[beyond]] = True
         too_wide[0] = False
         return too_wide[labels], int(too_wide.sum())
 

@@ -128,16 +128,20 @@ def test_plan_device_bad_choice_and_wrong_method(room_png, capsys):
     assert code == 2 and "--device cuda is for --method skelunet" in err
 
 
-def test_reach_from_the_input_plane_matches_a_fresh_distance_transform():
-    from companion.skeleton.features import wall_distance_cells
+def test_the_wall_distance_read_off_the_input_plane_matches_a_fresh_distance_transform():
+    """The input plane's chessboard distance is the distance transform's, clipped at CLIP_CELLS (maps
+    with halls wider than the clip included), and the probabilities from the planes are the runner's."""
+    from companion.skeleton.features import CLIP_CELLS, wall_distance_cells
 
     runner = OnnxSkelUnet(DEFAULT_MODEL_PATH, device="cpu")
     maps, _ = generate_dungeons(20, seed=31)
-    for m in maps:
-        free = m == 0
-        prob, reach = runner.probability_and_reach(free)
-        assert np.array_equal(prob, runner.probability(free))
-        assert reach == int(wall_distance_cells(free).max())
+    for free in [*(m == 0 for m in maps), _hall(), _hall(101)[:, :90]]:
+        planes = runner.input_planes(free)
+        dist = runner.wall_distance_of_input(planes, free.shape)
+        assert dist.shape == free.shape
+        assert np.array_equal(dist, np.minimum(wall_distance_cells(free), CLIP_CELLS))
+        assert np.array_equal(runner.probability_of_input(planes, free.shape), runner.probability(free))
+    assert dist.max() == CLIP_CELLS  # the last hall is wider than the clip
 
 
 def _reference_skeleton(skel: SkelUnetSkeletonizer, free: np.ndarray) -> np.ndarray:
@@ -147,7 +151,7 @@ def _reference_skeleton(skel: SkelUnetSkeletonizer, free: np.ndarray) -> np.ndar
     from companion.skeleton.join import join_fragments
 
     prob = skel.runner.probability(free)
-    wide = skel._too_wide(free)  # no reach: the separate distance transform
+    wide = skel._too_wide(free)  # no plane: the separate distance transform
     if wide is not None:
         prob = np.where(free & ~wide[0], prob, np.float32(0.0))
     raw = (prob >= 0.5) & free
@@ -162,7 +166,7 @@ def _hall(side: int = 96) -> np.ndarray:
     return hall
 
 
-def test_skeletonize_with_reach_equals_the_two_transform_path():
+def test_skeletonize_with_the_planes_distance_equals_the_two_transform_path():
     """The validity check read off the input plane gives the same skeleton, fallback included."""
     skel = SkelUnetSkeletonizer(device="cpu")
     maps, _ = generate_dungeons(10, seed=32)
@@ -238,7 +242,7 @@ def test_a_window_gives_the_whole_maps_probabilities_bit_for_bit():
     rng = np.random.default_rng(34)
     maps, _ = generate_dungeons(16, seed=34)
     free = (np.block([[maps[4 * i + j] for j in range(4)] for i in range(4)]) == 0)[:250, :243]
-    planes, _ = runner.input_and_reach(free)
+    planes = runner.input_planes(free)
     whole = runner.probability_of_input(planes, free.shape)
     for k in range(16):
         within = np.zeros_like(free)
@@ -261,8 +265,8 @@ def test_a_model_without_the_chessboard_plane_still_checks_its_range():
     paper = SkelUnetSkeletonizer(MODELS_DIR / "skelunet-paper.onnx", device="cpu")
     hall = np.zeros((96, 96), bool)
     hall[4:92, 4:92] = True
-    _, reach = paper.runner.probability_and_reach(hall)
-    assert reach is None  # its one input plane is the obstacle map
+    planes = paper.runner.input_planes(hall)
+    assert paper.runner.wall_distance_of_input(planes, hall.shape) is None  # its one plane: the obstacle map
     paper.skeletonize(hall)
     assert paper.fallback_regions == 1
     hall_and_room = np.zeros((96, 140), bool)
