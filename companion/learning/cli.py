@@ -28,6 +28,7 @@ from companion.maps.grid import PAPER_RESOLUTION_M
 from companion.maps.io import load_map
 from companion.maps.resample import resample
 from companion.skeleton.base import Skeletonizer, get_skeletonizer
+from companion.skeleton.features import training_range
 from companion.skeleton.inference import OnnxSkelUnet
 from companion.skeleton.skelunet import DEFAULT_MODEL_PATH, SkelUnetSkeletonizer
 
@@ -95,6 +96,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     ex.add_argument("--eval-maps", type=Path, help="held-out map folder for the card (e.g. DATASET/test)")
     ex.add_argument("--notes", default="", help="free text for the card entry")
     ex.set_defaults(func=run_export)
+
+    rg = sub.add_parser(
+        "range", help="write a dataset's validity range (features.training_range) into an export's metadata"
+    )
+    rg.add_argument("--model", type=Path, required=True, help="a SkelUnet .onnx export, rewritten in place")
+    rg.add_argument("--dataset", type=Path, required=True, help="the dataset folder it was trained on")
+    rg.set_defaults(func=run_range)
 
     defaults = EvalOptions()
     sk = sub.add_parser("skeleton", help="skeleton of one map (--map), or `skeleton eval` on a folder")
@@ -176,6 +184,35 @@ def run_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def checkpoint_range(ck: dict) -> dict:
+    """The validity range a training checkpoint records (``features.training_range``; checkpoints from
+    before its narrow and wall-share bounds hold the too-wide one only), for the export's metadata."""
+    if ck.get("train_range") is not None:
+        return dict(ck["train_range"])
+    if ck.get("train_max_wall_distance_cells") is not None:
+        return {"max_wall_distance_cells": int(ck["train_max_wall_distance_cells"])}
+    return {}
+
+
+def run_range(args: argparse.Namespace) -> int:
+    """Write the validity range of a dataset's training split into an export's metadata (the graph is
+    left as it is): for exports made before the range had all its bounds."""
+    import onnx  # build time only
+
+    data = load_dataset(args.dataset)
+    seen = training_range(data.train_maps)
+    path = Path(args.model)
+    OnnxSkelUnet(path)  # a SkelUnet export, or a one-line ModelError
+    graph = onnx.load(str(path))
+    entry = next(e for e in graph.metadata_props if e.key == "skelunet")
+    meta = json.loads(entry.value)
+    meta.update(seen)
+    entry.value = json.dumps(meta)
+    onnx.save(graph, str(path))
+    print(f"{path}: validity range {json.dumps(seen)} (from {args.dataset}, {len(data.train_maps)} maps)")
+    return 0
+
+
 def run_export(args: argparse.Namespace) -> int:
     from companion.learning.export import (  # torch: only when training
         export_onnx,
@@ -187,8 +224,7 @@ def run_export(args: argparse.Namespace) -> int:
         raise InputError("--card needs --eval-maps (the held-out maps to measure)")
     model, arch, ck = load_trained(args.checkpoint)
     meta = {"epoch": ck.get("epoch"), "val_f1_05": ck.get("val_f1_05")}
-    if ck.get("train_max_wall_distance_cells") is not None:  # the runtime's validity range
-        meta["max_wall_distance_cells"] = int(ck["train_max_wall_distance_cells"])
+    meta.update(checkpoint_range(ck))  # the runtime's validity range
     path = export_onnx(model, arch, args.out, extra_meta=meta)
     maps, _ = generate_dungeons(32, seed=12345)
     err = verify_export(model, arch, path, maps)

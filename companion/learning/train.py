@@ -35,7 +35,7 @@ from companion.learning.model import (
     predict_prob,
 )
 from companion.skeleton.arch import get_arch
-from companion.skeleton.features import max_wall_distance_cells, model_input
+from companion.skeleton.features import model_input, training_range
 from companion.skeleton.inference import OnnxSkelUnet
 
 __all__ = ["seed_everything", "pick_device", "make_loss", "train", "TrainResult"]
@@ -186,8 +186,9 @@ def train(
         mixed = (1.0 - cfg.teacher_weight) * data.train_targets + cfg.teacher_weight * soft
         targets = torch.from_numpy(mixed.astype(np.float16))[:, None]
     h, w = data.train_targets.shape[1:]
-    # How wide a free space the model has seen: exported with it, the runtime's validity range.
-    seen_wall_cells = max_wall_distance_cells(data.train_maps)
+    # The free space the model has seen (how wide, how narrow, how close to walls): exported with it, the
+    # runtime's validity range.
+    seen_range = training_range(data.train_maps)
     if device.type == "cuda":
         maps, targets = maps.to(device), targets.to(device)
     n = len(maps)
@@ -260,7 +261,7 @@ def train(
                         "epoch": epoch + 1,
                         "val_f1_05": s05.f1,
                         "config": asdict(cfg),
-                        "train_max_wall_distance_cells": seen_wall_cells,
+                        "train_range": seen_range,
                     },
                     out / "best.pt",
                 )
@@ -279,7 +280,7 @@ def train(
                 "wall_s": wall,
                 "history": history,
                 "config": asdict(cfg),
-                "train_max_wall_distance_cells": seen_wall_cells,
+                "train_range": seen_range,
             },
             out / "last.pt.tmp",
         )

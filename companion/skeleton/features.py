@@ -33,6 +33,8 @@ __all__ = [
     "check_inputs",
     "wall_distance_cells",
     "max_wall_distance_cells",
+    "region_wall_stats",
+    "training_range",
 ]
 
 CLIP_CELLS = 32  # the largest distance a 64×64 training map can hold
@@ -82,6 +84,63 @@ def max_wall_distance_cells(obstacle: np.ndarray) -> int:
     (N, H, W), 1 = obstacle: how wide a free space a model trained on them has seen (0 if none is free)."""
     obstacle = np.asarray(obstacle)
     return int(max((wall_distance_cells(m == 0).max(initial=0) for m in obstacle), default=0))
+
+
+def region_wall_stats(labels: np.ndarray, count: int, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per free region 1..``count`` of ``labels`` int32 (H, W) (0: obstacle), from each cell's chessboard
+    wall distance ``dist`` (H, W) in cells (exact up to 2 at least, as the clipped input plane is):
+    (its width, the largest distance of its cells, int64 (count + 1,); its wall share, the fraction of its
+    cells next to a wall (distance 1), float64 (count + 1,)); index 0 unused (0). One compiled pass."""
+    widest, near, cells = _region_wall_counts(
+        np.ascontiguousarray(labels, dtype=np.int32).reshape(-1),
+        np.ascontiguousarray(dist).reshape(-1),
+        int(count),
+    )
+    return widest, near / np.maximum(cells, 1)
+
+
+@numba.njit(cache=True, nogil=True)
+def _region_wall_counts(labels, dist, count):  # type: ignore[no-untyped-def]
+    """(widest distance, cells at distance <= 1, cells) per label 1..count (0: the obstacle, skipped)."""
+    widest = np.zeros(count + 1, dtype=np.int64)
+    near = np.zeros(count + 1, dtype=np.int64)
+    cells = np.zeros(count + 1, dtype=np.int64)
+    for f in range(labels.size):
+        r = labels[f]
+        if r == 0:
+            continue
+        d = int(dist[f])
+        cells[r] += 1
+        if d <= 1:
+            near[r] += 1
+        if d > widest[r]:
+            widest[r] = d
+    return widest, near, cells
+
+
+def training_range(obstacle: np.ndarray) -> dict[str, float | int]:
+    """The free space a model trained on obstacle maps (N, H, W), 1 = obstacle, has seen, per free region
+    (8-connected, as the Zhang-Suen target counts them): ``max_wall_distance_cells``, the widest cell's
+    distance (:func:`max_wall_distance_cells`); ``min_region_width_cells``, the smallest region width (a
+    region's largest wall distance); ``max_wall_share``, the largest fraction of a region's cells next to a
+    wall. The runtime skeletonizer gives regions outside these bounds the Zhang-Suen skeleton."""
+    from companion.maps.regions import free_regions
+
+    widest_cell, narrowest, share = 0, None, 0.0
+    for m in np.asarray(obstacle):
+        free = m == 0
+        labels, count = free_regions(free, connectivity=8)
+        if count == 0:
+            continue
+        width, wall_share = region_wall_stats(labels, count, wall_distance_cells(free))
+        widest_cell = max(widest_cell, int(width[1:].max()))
+        narrowest = int(width[1:].min()) if narrowest is None else min(narrowest, int(width[1:].min()))
+        share = max(share, float(wall_share[1:].max()))
+    return {
+        "max_wall_distance_cells": widest_cell,
+        "min_region_width_cells": 0 if narrowest is None else narrowest,
+        "max_wall_share": share,
+    }
 
 
 def _ring_distance(ring: np.ndarray, name: str, *, clipped: bool = False) -> np.ndarray:

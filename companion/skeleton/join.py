@@ -47,6 +47,7 @@ def join_fragments(
     *,
     min_fragment_px: int = 3,
     likely_prob: float = 0.05,
+    regions: tuple[np.ndarray, int] | None = None,
 ) -> np.ndarray:
     """Make the skeleton of every free region one piece, as Zhang-Suen's is, at the least added cost.
 
@@ -60,6 +61,8 @@ def join_fragments(
     the whole region, only where the earlier passes leave it in pieces. A free region without any
     skeleton cell gets its most probable cell (Zhang-Suen never deletes a region entirely). Maps whose
     regions each hold one piece (nearly all) cost a labelling pass and the skeleton's cells.
+    ``regions``: the free regions' 8-connected labels int32 (H, W) and count, where the caller has them
+    (``companion.maps.regions.free_regions``), else labelled here.
     """
     import cv2
 
@@ -67,7 +70,10 @@ def join_fragments(
     free = np.asarray(free, dtype=bool)
     prob = np.asarray(prob)  # float32 from the network; converted per searched cell only
     h, w = free.shape
-    n_r, r_lab = cv2.connectedComponents(free.view(np.uint8), connectivity=8)
+    if regions is None:
+        n_r, r_lab = cv2.connectedComponents(free.view(np.uint8), connectivity=8)
+    else:
+        r_lab, n_r = regions[0], regions[1] + 1  # n_r counts label 0 too, as OpenCV's count does
     r_flat = r_lab.reshape(-1)
     s_flat = skel.reshape(-1)
     s_lab, comp_region, per_region, sizes, cells = _pieces(skel, r_flat, n_r)

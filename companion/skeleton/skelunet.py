@@ -9,15 +9,17 @@ model was trained on the Zhang-Suen skeleton instead. No torch: the architecture
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
+import cv2
 import numpy as np
 
 from companion.errors import InputError
 from companion.maps.grid import PAPER_RESOLUTION_M
-from companion.maps.regions import SKELETON_CONNECTIVITY, free_regions
+from companion.maps.regions import SKELETON_CONNECTIVITY
 from companion.skeleton.base import check_free_mask, register_skeletonizer
 from companion.skeleton.classic import zhang_suen
-from companion.skeleton.features import CLIP_CELLS, wall_distance_cells
+from companion.skeleton.features import CLIP_CELLS, region_wall_stats, wall_distance_cells
 from companion.skeleton.inference import DEFAULT_DEVICE, load_runner
 from companion.skeleton.join import join_fragments
 
@@ -34,12 +36,17 @@ MODELS_DIR = Path(__file__).resolve().parent / "models"
 DEFAULT_MODEL_PATH = MODELS_DIR / "skelunet.onnx"
 
 
-# The validity range: a model's export records the largest chessboard distance from a free cell to the
-# nearest wall in its training maps (``max_wall_distance_cells`` in its metadata: 25 cells, 3.1 m, for
-# the two dungeon-trained shipped models, where 99 % of maps stay under 19; 32 for skelunet-indoor, whose
-# house rooms span the map). Free space wider than that is outside what the network has seen: it
-# extrapolates there (blobs in large halls), so the runtime skeletonizer gives such regions the Zhang-Suen
-# skeleton, the network's own target, instead.
+# The validity range: a model's export records the free space its training maps held, per free region
+# (``features.training_range``): the largest chessboard distance from a free cell to the nearest wall
+# (``max_wall_distance_cells``: 25 cells, 3.1 m, for the two dungeon-trained shipped models, where 99 % of
+# maps stay under 19), the smallest region width, a region's largest wall distance
+# (``min_region_width_cells``: 4, the dungeons' corridors are 7-13 cells wide), and the largest share of a
+# region's cells next to a wall (``max_wall_share``: 0.364; mazes, scattered obstacles and shelving reach
+# 0.5-1). skelunet-indoor records 32, 1 and 1.0: it has seen 1-cell passages, so only its too-wide bound can
+# act. Outside the range the network extrapolates (blobs in large halls; F1 0.2-0.8 against Zhang-Suen
+# in 2-6-cell mazes and scattered obstacles, where its broken output also costs the join several times
+# the network's time), so the runtime skeletonizer gives such regions the Zhang-Suen skeleton, the
+# network's own target, instead.
 RANGE_FROM_MODEL = "model"
 
 
@@ -48,10 +55,12 @@ class SkelUnetSkeletonizer:
 
     ``skeletonize(free)``: bool (H, W), True = free, at 0.125 m/cell → bool (H, W) skeleton ⊂ free.
     ``resolution_m`` is the model's working scale: the roadmap builder resamples other maps to it.
-    Free regions with a cell farther than ``max_wall_distance_cells`` (chessboard) from every wall are
-    outside the network's training range and get the Zhang-Suen skeleton (``"model"``: the range the
-    model's export records, none if it records none; ``None``: never); the last call's count of such
-    regions is ``fallback_regions``. ``device``: where the network runs (``"auto"``: CUDA if
+    Free regions (8-connected) outside the network's training range get the Zhang-Suen skeleton: those with
+    a cell farther than ``max_wall_distance_cells`` (chessboard) from every wall, those whose widest cell
+    lies closer than ``min_region_width_cells`` to a wall, and those with a larger share than
+    ``max_wall_share`` of their cells next to a wall (each bound ``"model"``: the one the model's export
+    records, none if it records none; ``None``: never; or a value); the last call's count of such regions
+    is ``fallback_regions``. ``device``: where the network runs (``"auto"``: CUDA if
     onnxruntime has it, else the CPU; ``"cpu"``; ``"cuda"``, an InputError without it); ``threads``:
     onnxruntime's intra-op CPU threads.
     """
@@ -66,6 +75,8 @@ class SkelUnetSkeletonizer:
         threshold: float = DEFAULT_THRESHOLD,
         join: bool = True,
         max_wall_distance_cells: int | str | None = RANGE_FROM_MODEL,
+        min_region_width_cells: int | str | None = RANGE_FROM_MODEL,
+        max_wall_share: float | str | None = RANGE_FROM_MODEL,
         device: str = DEFAULT_DEVICE,
         threads: int = 1,
     ) -> None:
@@ -77,19 +88,23 @@ class SkelUnetSkeletonizer:
         self.runner = load_runner(
             DEFAULT_MODEL_PATH if model_path is None else Path(model_path), device=device, threads=threads
         )
-        if max_wall_distance_cells == RANGE_FROM_MODEL:
-            recorded = self.runner.meta.get("max_wall_distance_cells")
-            max_wall_distance_cells = None if recorded is None else int(recorded)
-        elif max_wall_distance_cells is not None and (
-            isinstance(max_wall_distance_cells, bool)
-            or not isinstance(max_wall_distance_cells, int)
-            or max_wall_distance_cells < 0
-        ):
-            raise InputError(
-                f"max_wall_distance_cells must be a cell count >= 0, {RANGE_FROM_MODEL!r} or None, "
-                f"got {max_wall_distance_cells!r}"
-            )
-        self.max_wall_distance_cells: int | None = max_wall_distance_cells
+        self.max_wall_distance_cells = self._bound("max_wall_distance_cells", max_wall_distance_cells, int)
+        self.min_region_width_cells = self._bound("min_region_width_cells", min_region_width_cells, int)
+        self.max_wall_share = self._bound("max_wall_share", max_wall_share, float)
+
+    def _bound(self, key: str, value: object, kind: type) -> Any:
+        """One bound of the validity range, ``kind`` int (cells) or float (a fraction): the model's record
+        (None if it has none) for ``"model"``, else the value given (None: no such bound)."""
+        if value == RANGE_FROM_MODEL:
+            recorded = self.runner.meta.get(key)
+            return None if recorded is None else kind(recorded)
+        if value is None:
+            return None
+        allowed = (int, float) if kind is float else int
+        if isinstance(value, bool) or not isinstance(value, allowed) or value < 0:
+            what = "a fraction >= 0" if kind is float else "a cell count >= 0"
+            raise InputError(f"{key} must be {what}, {RANGE_FROM_MODEL!r} or None, got {value!r}")
+        return kind(value)
 
     def probability(self, free: np.ndarray) -> np.ndarray:
         """Skeleton probability, float32 (H, W) in [0, 1]."""
@@ -97,40 +112,55 @@ class SkelUnetSkeletonizer:
 
     def skeletonize(self, free: np.ndarray) -> np.ndarray:
         """Cells with probability >= ``threshold``; with ``join``, one piece per free region
-        (``join.join_fragments``), as the Zhang-Suen target has; too-wide regions: Zhang-Suen. The network
-        runs only around the regions in range (not at all if there are none); the join sees probability 0
-        in the too-wide regions (their Zhang-Suen skeleton is one piece per region, so it does not join
-        there in practice)."""
+        (``join.join_fragments``), as the Zhang-Suen target has; regions outside the validity range:
+        Zhang-Suen. The network runs only around the regions in range (not at all if there are none); the
+        join sees probability 0 in the others (their Zhang-Suen skeleton is one piece per region, so it
+        does not join there in practice)."""
         free = check_free_mask(free)
         planes = self.runner.input_planes(free)
-        wide = self._too_wide(free, self.runner.wall_distance_of_input(planes, free.shape))
-        within = None if wide is None else free & ~wide[0]
+        outside, regions = self._out_of_range(free, self.runner.wall_distance_of_input(planes, free.shape))
+        within = None if outside is None else free & ~outside[0]
         prob = self.runner.probability_of_input(planes, free.shape, within=within)
         skel = (prob >= self.threshold) & free
         self.fallback_regions = 0
-        if wide is not None:
-            wide_mask, self.fallback_regions = wide
-            skel[wide_mask] = zhang_suen(free & wide_mask)[wide_mask]
-        return join_fragments(skel, prob, free) if self.join else skel
+        if outside is not None:
+            outside_mask, self.fallback_regions = outside
+            skel[outside_mask] = zhang_suen(free & outside_mask)[outside_mask]
+        return join_fragments(skel, prob, free, regions=regions) if self.join else skel
 
-    def _too_wide(self, free: np.ndarray, dist: np.ndarray | None = None) -> tuple[np.ndarray, int] | None:
-        """(cells of the free regions wider than the training range, their count), or None if none is.
+    def _out_of_range(
+        self, free: np.ndarray, dist: np.ndarray | None = None
+    ) -> tuple[tuple[np.ndarray, int] | None, tuple[np.ndarray, int] | None]:
+        """((cells of the free regions outside the validity range, their count) or None if none is, the
+        free regions (8-connected labels, count) where they were labelled, else None).
+
         ``dist``: the cells' wall distances as the network's input plane holds them (clipped at
-        ``CLIP_CELLS``), used where the range lies below the clip; else a distance transform of its own."""
-        limit = self.max_wall_distance_cells
-        if limit is None:
-            return None
-        if dist is None or limit >= CLIP_CELLS:
+        ``CLIP_CELLS``), used where the too-wide bound lies below the clip; else a distance transform of
+        its own."""
+        wide, narrow, share = self.max_wall_distance_cells, self.min_region_width_cells, self.max_wall_share
+        if wide is None and narrow is None and share is None:
+            return None, None
+        if dist is None or (wide is not None and wide >= CLIP_CELLS):
             dist = wall_distance_cells(free)  # outside the map is wall, as for Zhang-Suen
-        beyond = dist > limit
-        if not beyond.any():
-            return None
-        # Regions as the Zhang-Suen target counts them (8-connected, companion.maps.regions).
-        labels, n = free_regions(free, connectivity=SKELETON_CONNECTIVITY)
-        too_wide = np.zeros(n + 1, dtype=bool)  # a region is too wide where any of its cells is
-        too_wide[labels[beyond]] = True
-        too_wide[0] = False
-        return too_wide[labels], int(too_wide.sum())
+        if narrow is None and share is None and not (dist > wide).any():
+            return None, None  # only the too-wide bound, and no cell beyond it: no labelling
+        # Regions as the Zhang-Suen target counts them (8-connected; OpenCV's labelling, 4× faster than
+        # companion.maps.regions.free_regions, whose raster-order numbering nothing here needs).
+        mask = np.ascontiguousarray(free).view(np.uint8)
+        n, labels = cv2.connectedComponents(mask, connectivity=SKELETON_CONNECTIVITY)
+        n -= 1  # label 0 is the obstacle
+        width, wall_share = region_wall_stats(labels, n, dist)
+        outside = np.zeros(n + 1, dtype=bool)
+        if wide is not None:
+            outside |= width > wide
+        if narrow is not None:
+            outside |= width < narrow
+        if share is not None:
+            outside |= wall_share > share
+        outside[0] = False
+        if not outside.any():
+            return None, (labels, n)
+        return (outside[labels], int(outside.sum())), (labels, n)
 
 
 register_skeletonizer("skelunet", SkelUnetSkeletonizer)

@@ -44,16 +44,20 @@ def test_train_checkpoints_curve_and_resume(tmp_path: Path) -> None:
         assert (run / name).is_file(), name
     from companion.learning.dataset import load_dataset
     from companion.learning.model import load_checkpoint
-    from companion.skeleton.features import wall_distance_cells
+    from companion.skeleton.features import training_range, wall_distance_cells
     from companion.skeleton.inference import OnnxSkelUnet
 
     train_maps = load_dataset(tmp_path / "ds" / "dataset.npz").train_maps
     widest = max(int(wall_distance_cells(m == 0).max()) for m in train_maps)
     assert widest > 0
+    seen = training_range(train_maps)
+    assert seen["max_wall_distance_cells"] == widest and 1 <= seen["min_region_width_cells"] <= widest
+    assert 0.0 < seen["max_wall_share"] <= 1.0
     for name in ("last.pt", "best.pt"):  # the range the export records for the runtime check
-        assert load_checkpoint(run / name)["train_max_wall_distance_cells"] == widest
+        assert load_checkpoint(run / name)["train_range"] == seen
     assert main(["export", "--checkpoint", str(run / "best.pt"), "--out", str(tmp_path / "m.onnx")]) == 0
-    assert OnnxSkelUnet(tmp_path / "m.onnx").meta["max_wall_distance_cells"] == widest
+    meta = OnnxSkelUnet(tmp_path / "m.onnx").meta
+    assert {key: meta[key] for key in seen} == seen
     assert main(["train", "--config", str(cfg), "--epochs", "2"]) == 0  # resumes at epoch 2
     with open(run / "curve.csv") as fh:
         rows = list(csv.DictReader(fh))

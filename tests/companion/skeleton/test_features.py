@@ -102,3 +102,31 @@ def test_max_wall_distance_over_maps() -> None:
     assert max_wall_distance_cells(room[:1]) == 2
     assert max_wall_distance_cells(room) == 5  # the all-free 9×9 map: its centre is 5 from the edge
     assert max_wall_distance_cells(np.ones((3, 4, 4), dtype=np.uint8)) == 0
+
+
+def test_region_wall_stats_and_training_range() -> None:
+    """Per free region: its width (largest wall distance) and the share of its cells next to a wall;
+    over maps, the widest cell, the narrowest region and the largest share."""
+    from companion.maps.regions import free_regions
+    from companion.skeleton.features import region_wall_stats, training_range, wall_distance_cells
+
+    obstacle = np.ones((12, 20), dtype=np.uint8)
+    obstacle[1:6, 1:8] = 0  # a 5×7 room: width 3, its 20 boundary cells of 35 next to a wall
+    obstacle[8:10, 1:19] = 0  # a corridor two cells wide: width 1, every cell next to a wall
+    obstacle[1:4, 12:15] = 0  # a 3×3 closet: width 2, 8 of 9 cells next to a wall
+    free = obstacle == 0
+    labels, count = free_regions(free, connectivity=8)
+    width, share = region_wall_stats(labels, count, wall_distance_cells(free))
+    room, closet, corridor = labels[3, 4], labels[2, 13], labels[8, 5]
+    assert (width[room], width[closet], width[corridor]) == (3, 2, 1)
+    assert np.isclose(share[room], 20 / 35) and np.isclose(share[closet], 8 / 9) and share[corridor] == 1.0
+    assert width[0] == 0 and share[0] == 0.0
+    maps = np.stack([obstacle, np.pad(np.zeros((7, 7), np.uint8), ((2, 3), (6, 7)), constant_values=1)])
+    seen = training_range(maps)  # the second map: one 7×7 room, width 4, 24 of 49 cells at a wall
+    assert seen == {"max_wall_distance_cells": 4, "min_region_width_cells": 1, "max_wall_share": 1.0}
+    assert training_range(maps[1:]) == {
+        "max_wall_distance_cells": 4,
+        "min_region_width_cells": 4,
+        "max_wall_share": 24 / 49,
+    }
+    assert training_range(np.ones((2, 5, 5), dtype=np.uint8))["min_region_width_cells"] == 0

@@ -151,7 +151,7 @@ def _reference_skeleton(skel: SkelUnetSkeletonizer, free: np.ndarray) -> np.ndar
     from companion.skeleton.join import join_fragments
 
     prob = skel.runner.probability(free)
-    wide = skel._too_wide(free)  # no plane: the separate distance transform
+    wide = skel._out_of_range(free)[0]  # no plane: the separate distance transform
     if wide is not None:
         prob = np.where(free & ~wide[0], prob, np.float32(0.0))
     raw = (prob >= 0.5) & free
@@ -173,7 +173,7 @@ def test_skeletonize_with_the_planes_distance_equals_the_two_transform_path():
     for free in [_hall(), *(m == 0 for m in maps)]:
         expected = _reference_skeleton(skel, free)
         assert np.array_equal(skel.skeletonize(free), expected)
-        wide = skel._too_wide(free)
+        wide = skel._out_of_range(free)[0]
         assert skel.fallback_regions == (0 if wide is None else wide[1])
     skel.skeletonize(_hall())
     assert skel.fallback_regions == 1
@@ -205,14 +205,14 @@ def test_the_network_runs_only_around_the_regions_in_range():
     hall_and_room = np.zeros((200, 140), bool)
     hall_and_room[4:92, 4:92] = hall_and_room[150:170, 100:130] = True  # the room is in range
     pocket = _hall(256)
-    pocket[100:110, 100:110] = False
-    pocket[103:107, 103:107] = True  # a pocket of free space inside a pillar of the hall
+    pocket[100:124, 100:124] = False
+    pocket[106:118, 106:118] = True  # a pocket of free space inside a pillar of the hall (in range)
     corners = np.zeros((320, 320), bool)
     corners[60:260, 60:260] = True  # a hall, and a room in range in two far corners
     corners[2:22, 2:30] = corners[290:316, 296:318] = True
     skipped = windowed = several = 0
     for free in [_hall(), two_halls, hall_and_room, pocket, corners, *scaled, *(m == 0 for m in maps)]:
-        wide = skel._too_wide(free)
+        wide = skel._out_of_range(free)[0]
         in_range = free if wide is None else free & ~wide[0]
         before = len(counting.shapes)
         out = skel.skeletonize(free)

@@ -230,13 +230,70 @@ def test_validity_range_overrides(tmp_path: Path) -> None:
     graph = onnx.load(str(DEFAULT_MODEL_PATH))
     entry = next(p for p in graph.metadata_props if p.key == "skelunet")
     meta = json.loads(entry.value)
-    del meta["max_wall_distance_cells"]
+    for key in ("max_wall_distance_cells", "min_region_width_cells", "max_wall_share"):
+        del meta[key]
     entry.value = json.dumps(meta)
     bare = tmp_path / "bare.onnx"
     onnx.save(graph, str(bare))
     unknown = SkelUnetSkeletonizer(bare)
     unknown.skeletonize(free)
     assert unknown.max_wall_distance_cells is None and unknown.fallback_regions == 0
-    for bad in ("wide", -1, True):
-        with pytest.raises(InputError, match="max_wall_distance_cells"):
-            SkelUnetSkeletonizer(max_wall_distance_cells=bad)
+    assert unknown.min_region_width_cells is None and unknown.max_wall_share is None
+    for key, bad in (
+        ("max_wall_distance_cells", "wide"),
+        ("max_wall_distance_cells", -1),
+        ("max_wall_distance_cells", True),
+        ("min_region_width_cells", 2.5),
+        ("max_wall_share", -0.1),
+        ("max_wall_share", "half"),
+    ):
+        with pytest.raises(InputError, match=key):
+            SkelUnetSkeletonizer(**{key: bad})
+
+
+def _dungeon_beside(other: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(free mask: a 64² dungeon and, walled off to its right, ``other`` (a free mask); the other's cells)."""
+    maps, _ = generate_dungeons(1, seed=seed)
+    h, w = max(64, other.shape[0] + 2), 64 + other.shape[1] + 3
+    free = np.zeros((h, w), dtype=bool)
+    free[:64, :64] = maps[0] == 0
+    free[1 : 1 + other.shape[0], 66 : 66 + other.shape[1]] = other
+    part = np.zeros_like(free)
+    part[:, 65:] = True
+    return free, part
+
+
+def test_regions_narrower_or_more_cluttered_than_the_training_maps_get_zhang_suen() -> None:
+    """A 2-cell maze (narrower than every training region) and a field of scattered obstacles (more of
+    its cells next to a wall than any training region) are outside the range: Zhang-Suen there, and the
+    network's skeleton in the dungeon beside them; each bound can be turned off; fresh dungeons never
+    fall back."""
+    from companion.maps.maze import generate_maze
+    from companion.skeleton.classic import zhang_suen
+
+    skel = SkelUnetSkeletonizer()
+    meta = skel.runner.meta
+    assert skel.min_region_width_cells == meta["min_region_width_cells"] == 4
+    assert skel.max_wall_share == meta["max_wall_share"] and 0.3 < skel.max_wall_share < 0.4
+    maze = generate_maze(60, 2, np.random.default_rng(5)) == 0
+    scatter = np.random.default_rng(6).random((60, 60)) >= 0.2
+    alone = skel.skeletonize(generate_dungeons(1, seed=GATE_SEED + 4)[0][0] == 0)
+    assert skel.fallback_regions == 0
+    for other in (maze, scatter):
+        free, part = _dungeon_beside(other, GATE_SEED + 4)
+        out = skel.skeletonize(free)
+        outside = int(skel.fallback_regions)
+        assert outside >= 1
+        assert np.array_equal(out[part], zhang_suen(free & part)[part])
+        assert (out[:64, :64] & alone).sum() >= 0.9 * (out[:64, :64] | alone).sum()
+        off = SkelUnetSkeletonizer(min_region_width_cells=None, max_wall_share=None)
+        off.skeletonize(free)
+        assert off.fallback_regions == 0 < outside
+    maze_only = SkelUnetSkeletonizer(max_wall_share=None)
+    maze_only.skeletonize(_dungeon_beside(maze, GATE_SEED + 4)[0])
+    assert maze_only.fallback_regions == 1  # the maze's width (1) alone puts it outside
+    assert SkelUnetSkeletonizer(min_region_width_cells=1, max_wall_share=None).skeletonize(maze).any()
+    many = SkelUnetSkeletonizer()
+    for m in generate_dungeons(200, seed=GATE_SEED + 5)[0]:
+        many.skeletonize(m == 0)
+        assert many.fallback_regions == 0
