@@ -128,6 +128,13 @@ class SkelUnetSkeletonizer:
             skel[outside_mask] = zhang_suen(free & outside_mask)[outside_mask]
         return join_fragments(skel, prob, free, regions=regions) if self.join else skel
 
+    def outside_range(self, free: np.ndarray) -> np.ndarray:
+        """bool (H, W): the cells of the free regions outside the validity range, which
+        :meth:`skeletonize` gives the Zhang-Suen skeleton."""
+        free = check_free_mask(free)
+        outside = self._out_of_range(free)[0]
+        return np.zeros(free.shape, dtype=bool) if outside is None else outside[0]
+
     def _out_of_range(
         self, free: np.ndarray, dist: np.ndarray | None = None
     ) -> tuple[tuple[np.ndarray, int] | None, tuple[np.ndarray, int] | None]:

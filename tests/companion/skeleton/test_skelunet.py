@@ -284,6 +284,7 @@ def test_regions_narrower_or_more_cluttered_than_the_training_maps_get_zhang_sue
         out = skel.skeletonize(free)
         outside = int(skel.fallback_regions)
         assert outside >= 1
+        assert np.array_equal(skel.outside_range(free), free & part)
         assert np.array_equal(out[part], zhang_suen(free & part)[part])
         assert (out[:64, :64] & alone).sum() >= 0.9 * (out[:64, :64] | alone).sum()
         off = SkelUnetSkeletonizer(min_region_width_cells=None, max_wall_share=None)
