@@ -304,8 +304,9 @@ def run_skeleton(args: argparse.Namespace) -> int:
     fallback = getattr(skel, "fallback_regions", 0)
     if fallback:
         print(
-            f"note: {fallback} free region(s) wider than the model's training maps got the Zhang-Suen "
-            "skeleton (docs/skelunet.md, validity range)",
+            f"note: {fallback} free region(s) outside the model's training range (wider, narrower or "
+            "more cluttered than its training maps) got the Zhang-Suen skeleton "
+            "(docs/skelunet.md, validity range)",
             file=sys.stderr,
         )
     return 0

@@ -7,8 +7,8 @@ Which connectivity is right depends on what crosses between cells:
   grid A* forbids corner cutting. So two free cells that meet only diagonally, with obstacle on both other
   sides, lie in different regions for planning (``companion.roadmap``: query checks, repair, grid A*).
 - **Skeleton topology: 8-connected.** A skeleton is an 8-connected curve (Zhang-Suen thins to one), and
-  its training target treats a diagonal pinch as joined; the fragment join and the too-wide fallback of the
-  SkelUnet skeletonizer (``companion.skeleton``) compare the learned skeleton with that target, so they
+  its training target treats a diagonal pinch as joined; the fragment join and the validity-range fallback
+  of the SkelUnet skeletonizer (``companion.skeleton``) compare the learned skeleton with that target, so they
   count regions the way the target does. A skeleton piece that crosses a pinch is harmless to planning:
   its roadmap edges across the pinch fail the edge check, and repair works on the 4-connected regions.
 

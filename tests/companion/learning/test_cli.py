@@ -94,5 +94,5 @@ def test_skeleton_notes_the_zhang_suen_fallback(tmp_path: Path, capsys: pytest.C
     src, out = tmp_path / "hall.png", tmp_path / "mask.png"
     cv2.imwrite(str(src), hall * 255)  # 255 = obstacle, as the dataset's PNGs
     assert main(["skeleton", "--map", str(src), "--method", "skelunet", "--out", str(out)]) == 0
-    assert "1 free region(s) wider than the model's training maps" in capsys.readouterr().err
+    assert "1 free region(s) outside the model's training range" in capsys.readouterr().err
     assert cv2.imread(str(out), cv2.IMREAD_GRAYSCALE).any()
