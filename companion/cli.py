@@ -1,22 +1,47 @@
 """``python -m companion``: one entry point, subcommands registered by the modules that implement them.
 
-Every subcommand's handler returns an exit code. Errors of the project's hierarchy become one line on
-stderr: exit 2 for bad input (``InputError``), exit 3 for no path (``NoPathError``), exit 1 otherwise.
+Only the module of the subcommand that runs is imported (:data:`COMMAND_MODULES`; all of them for
+``--help`` or a name that is none of them): a one-shot ``plan`` does not load the daemon's MAVLink and Zenoh
+stack or the training code. Every subcommand's handler returns an exit code. Errors of the project's
+hierarchy become one line on stderr: exit 2 for bad input (``InputError``), exit 3 for no path
+(``NoPathError``), exit 1 otherwise.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import re
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
-from companion import cli_demo, cli_plan
-from companion.daemon import cli as daemon_cli
 from companion.errors import EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_NO_PATH, EXIT_OK, run_command
-from companion.learning import cli as learning_cli
 
-__all__ = ["main", "EXIT_OK", "EXIT_FAILURE", "EXIT_BAD_INPUT", "EXIT_NO_PATH"]
+__all__ = [
+    "COMMAND_MODULES",
+    "build_parser",
+    "main",
+    "EXIT_OK",
+    "EXIT_FAILURE",
+    "EXIT_BAD_INPUT",
+    "EXIT_NO_PATH",
+]
+
+# Each subcommand and the module whose ``add_commands`` registers it (tested against what they register).
+COMMAND_MODULES = {
+    "plan": "companion.cli_plan",
+    "roadmap": "companion.cli_plan",
+    "maps": "companion.cli_demo",
+    "demo": "companion.cli_demo",
+    "dataset": "companion.learning.cli",
+    "train": "companion.learning.cli",
+    "export": "companion.learning.cli",
+    "range": "companion.learning.cli",
+    "skeleton": "companion.learning.cli",
+    "run": "companion.daemon.cli",
+    "fly": "companion.daemon.cli",
+    "upload": "companion.daemon.cli",
+}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -24,16 +49,15 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
 
 
-def _command_modules() -> list[Callable[[argparse._SubParsersAction], None]]:
-    """Each module adds its subcommands; handlers are stored as ``func`` on the parsed namespace."""
-    return [cli_plan.add_commands, cli_demo.add_commands, learning_cli.add_commands, daemon_cli.add_commands]
-
-
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser with the subcommands of ``command``'s module (every module's when ``command`` is None or
+    none of :data:`COMMAND_MODULES`); handlers are stored as ``func`` on the parsed namespace."""
     parser = _Parser(prog="python -m companion", description="SkelNav companion: plan on skeleton roadmaps.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for add in _command_modules():
-        add(sub)
+    chosen = COMMAND_MODULES.get(command or "")
+    for name in dict.fromkeys(COMMAND_MODULES.values()):  # each module once, in the table's order
+        if chosen is None or name == chosen:
+            importlib.import_module(name).add_commands(sub)
     return parser
 
 
@@ -52,6 +76,6 @@ def _join_negative_points(argv: Sequence[str]) -> list[str]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(_join_negative_points(sys.argv[1:] if argv is None else list(argv)))
+    words = _join_negative_points(sys.argv[1:] if argv is None else list(argv))
+    args = build_parser(words[0] if words else None).parse_args(words)
     return run_command(args.func, args)

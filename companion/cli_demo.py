@@ -15,7 +15,7 @@ from companion.maps.dungeon import DungeonParams, write_dungeon_set
 from companion.maps.io import load_map
 from companion.plot import plot_plans
 from companion.roadmap.planners import METHODS, PlannerOptions, make_planner
-from companion.roadmap.smoothing import clearance_px
+from companion.roadmap.simplify import clearance_field_px
 
 __all__ = ["add_commands", "DemoConfig", "GenerateConfig", "run_demo", "DEFAULT_MAP", "DEFAULT_QUERY"]
 
@@ -56,7 +56,7 @@ def run_demo(out_dir: Path, *, map_path: Path = DEFAULT_MAP) -> list[dict]:
     query = json.loads(DEFAULT_QUERY.read_text())
     start = grid.px_to_cell(*query["start_px"])
     goal = grid.px_to_cell(*query["goal_px"])
-    clearance = clearance_px(grid.free)
+    clearance = clearance_field_px(grid.free)
     rows, panels = [], []
     for method in METHODS:
         planner = make_planner(method, PlannerOptions())

@@ -14,7 +14,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from tqdm import tqdm
 
 __all__ = ["DungeonParams", "DungeonSpec", "generate_dungeon", "generate_dungeons", "write_dungeon_set"]
 
@@ -155,6 +154,8 @@ def write_dungeon_set(
     paths = []
     rows = range(count)
     if progress:
+        from tqdm import tqdm  # a progress bar only where asked for
+
         rows = tqdm(rows, desc="dungeons", unit="map")
     with open(out_dir / "maps.csv", "w", newline="") as fh:
         writer = csv.writer(fh)

@@ -27,7 +27,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from companion.errors import InputError
 from companion.roadmap.collision import segments_min, touched_cells_flat
@@ -106,6 +105,8 @@ def edge_clearance_px(free: np.ndarray, vertices_rc: np.ndarray, edges: np.ndarr
     on = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
     on[on] = free[rows[on], cols[on]]
     cells, inverse = np.unique(rows[on] * w + cols[on], return_inverse=True)
+    from scipy.spatial import cKDTree  # imported here: a quarter second that most runs never pay
+
     dist, _ = cKDTree(np.argwhere(boundary)).query(np.stack([cells // w, cells % w], axis=1))
     values[on] = dist[inverse.reshape(-1)]
     out = np.full(len(edges), np.inf)

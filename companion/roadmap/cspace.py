@@ -29,7 +29,6 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from scipy import ndimage
 
 from companion.errors import InputError, NoPathError
 from companion.maps.arrays import unique_sorted
@@ -107,6 +106,8 @@ def square_clearance_px(occupied: np.ndarray) -> np.ndarray:
     centre-to-centre distance to the occupied cells grown by their 8 neighbours. Cells off the map count as
     occupied; an occupied cell (and any cell touching one, even at a corner) has clearance 0.
     """
+    from scipy import ndimage  # imported on first use: most runs never need scipy
+
     occ = np.asarray(occupied, dtype=bool)
     if occ.ndim != 2:
         raise InputError(f"occupied must be a 2-D bool array, got shape {occ.shape}")

@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from companion.errors import InputError, MapFormatError, NoPathError
 from companion.maps.grid import OccupancyGrid
@@ -33,6 +32,7 @@ from companion.roadmap.search import RoadmapSearch, astar_lists
 
 if TYPE_CHECKING:
     import networkx as nx
+    from scipy.spatial import cKDTree
     from shapely.geometry import Polygon
 
 __all__ = ["Roadmap", "RoadmapPath", "knn_edges", "check_query", "DEFAULT_K"]
@@ -144,7 +144,9 @@ class Roadmap:
     @cached_property
     def _kdtree(self) -> cKDTree:
         """A KD-tree of the vertices for the query's wider look-ups, when none of the nearest is visible
-        (built on first use)."""
+        (built on first use; scipy.spatial is imported then, a quarter second that most runs never pay)."""
+        from scipy.spatial import cKDTree
+
         return cKDTree(self.vertices_rc)
 
     # ----------------------------------------------------------------------------------------------

@@ -11,9 +11,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from scipy import ndimage
-from scipy.spatial import cKDTree
-from skimage.morphology import medial_axis
 
 from companion.errors import InputError
 from companion.maps.grid import OccupancyGrid
@@ -28,6 +25,12 @@ DEFAULT_SAMPLES = 400
 
 def maprm_vertices(free: np.ndarray, n_samples: int, rng: np.random.Generator) -> np.ndarray:
     """Retract ``n_samples`` uniform free samples onto the medial axis; unique cells int (V, 2)."""
+    # Imported here: scipy.spatial and scikit-image cost a fifth of a second, which a run of another planner
+    # (the planners module imports this one) should not pay.
+    from scipy import ndimage
+    from scipy.spatial import cKDTree
+    from skimage.morphology import medial_axis
+
     if n_samples < 1:
         raise InputError(f"the MAPRM sample count must be at least 1, got {n_samples}")
     free = np.asarray(free, dtype=bool)

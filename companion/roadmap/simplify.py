@@ -17,7 +17,6 @@ each vertex's candidate legs are checked as one vectorised batch).
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 
 from companion.roadmap.collision import segments_min
 
@@ -27,6 +26,8 @@ __all__ = ["simplify_path", "clearance_field_px", "edge_clearance_field_px", "pa
 def clearance_field_px(free: np.ndarray) -> np.ndarray:
     """Float (H, W): distance (cells) from each free cell's centre to the nearest non-free cell's centre;
     0 on cells that are not free. Cells beyond the map's edge do not count as obstacles."""
+    from scipy import ndimage  # imported on first use: most runs never need scipy
+
     return np.asarray(ndimage.distance_transform_edt(np.asarray(free, dtype=bool)), dtype=float)
 
 

@@ -10,16 +10,11 @@ original path's next point is kept, so the result never runs closer than the ori
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 
 from companion.roadmap.collision import segments_collide
+from companion.roadmap.simplify import clearance_field_px
 
-__all__ = ["shortcut_smooth", "clearance_px"]
-
-
-def clearance_px(free: np.ndarray) -> np.ndarray:
-    """Distance (cells) from each free cell's centre to the nearest non-free cell's centre; 0 off free."""
-    return np.asarray(ndimage.distance_transform_edt(free), dtype=float)
+__all__ = ["shortcut_smooth"]
 
 
 def shortcut_smooth(free: np.ndarray, path_rc: np.ndarray, *, min_clearance_px: float) -> np.ndarray:
@@ -29,7 +24,7 @@ def shortcut_smooth(free: np.ndarray, path_rc: np.ndarray, *, min_clearance_px: 
         return path
     if min_clearance_px < 0:
         raise ValueError(f"min_clearance_px must be >= 0, got {min_clearance_px}")
-    blocked = (clearance_px(free) < min_clearance_px) | ~free
+    blocked = (clearance_field_px(free) < min_clearance_px) | ~free
     xy = path[:, ::-1]
     out = [0]
     i = 0

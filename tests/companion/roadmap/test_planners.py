@@ -87,7 +87,7 @@ def test_maprm_is_deterministic_from_the_seed():
 
 @pytest.mark.parametrize("clearance_px", [0.0, 2.0, 4.0])
 def test_smoothing_shortens_and_keeps_clearance(clearance_px):
-    from companion.roadmap.smoothing import clearance_px as edt
+    from companion.roadmap.simplify import clearance_field_px as edt
 
     rng = np.random.default_rng(6)
     shortened = 0
