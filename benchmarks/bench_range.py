@@ -3,7 +3,8 @@ wall-share bounds, per map family.
 
 For each family of maps the network never saw (``companion.maps.indoor``'s families at 64², mazes and
 random obstacle fields at 256² like MovingAI's benchmark sets, the shared ROS and MovingAI maps at native
-size where ``../shared/data`` exists) and for the network's own regime (dungeons, tiled mosaics), it runs
+size and BARN's 30² grids where ``../shared/data`` exists) and for the network's own regime (dungeons,
+tiled mosaics), it runs
 ``SkelUnetSkeletonizer`` twice: with the model's whole range (``after``) and with the too-wide bound only
 (``min_region_width_cells=None, max_wall_share=None``: ``before``). It prints, per family: the maps where a
 region lies outside the new bounds only, the share of the free cells in such regions, the runtime
@@ -101,6 +102,9 @@ def families(count: int, seed: int) -> dict[str, list[np.ndarray]]:
         out["shared MovingAI grids (native)"] = [grids[k].free.copy() for k in MOVINGAI if k in grids]
         ros = [load_map(p) for p in sorted((SHARED / "ros_maps").glob("*/*.yaml"))]
         out["shared ROS maps (native)"] = [g.free.copy() for g in ros if g.shape[0] * g.shape[1] >= 64 * 64]
+        barn = SHARED / "barn" / "barn_grids_300x30x30.npy"
+        if barn.is_file():
+            out["BARN 30² grids (shared)"] = [_grid_free(b) for b in np.load(barn)[:count]]
     tiles = [generate_dungeons(t * t, seed=s)[0] for t in (4, 8, 16) for s in seeds]
     out["dungeons 64²"] = [_grid_free(m) for m in generate_dungeons(count, seed=seed)[0]]
     out["tiled dungeons 256²–1024²"] = [
