@@ -34,6 +34,7 @@ __all__ = [
     "wall_distance_cells",
     "max_wall_distance_cells",
     "region_wall_stats",
+    "regions_outside",
     "training_range",
 ]
 
@@ -116,6 +117,48 @@ def _region_wall_counts(labels, dist, count):  # type: ignore[no-untyped-def]
         if d > widest[r]:
             widest[r] = d
     return widest, near, cells
+
+
+def regions_outside(
+    labels: np.ndarray,
+    count: int,
+    dist: np.ndarray,
+    *,
+    max_width: int | None,
+    min_width: int | None,
+    max_wall_share: float | None,
+) -> tuple[np.ndarray, int]:
+    """Which free regions 1..``count`` of ``labels`` (as :func:`region_wall_stats` measures them) lie
+    outside a validity range: wider than ``max_width``, narrower than ``min_width`` or with a larger wall
+    share than ``max_wall_share`` (None: no such bound). Returns (bool (count + 1,), index 0 False; how
+    many). One compiled call: the statistics and the bounds together (at 64² a third of the time of
+    :func:`region_wall_stats` and numpy's comparisons)."""
+    return _outside_counts(
+        np.ascontiguousarray(labels, dtype=np.int32).reshape(-1),
+        np.ascontiguousarray(dist).reshape(-1),
+        int(count),
+        -1 if max_width is None else int(max_width),
+        -1 if min_width is None else int(min_width),
+        -1.0 if max_wall_share is None else float(max_wall_share),
+    )
+
+
+@numba.njit(cache=True, nogil=True)
+def _outside_counts(labels, dist, count, max_width, min_width, max_share):  # type: ignore[no-untyped-def]
+    """The bounds of :func:`regions_outside` (a negative bound: none) over :func:`_region_wall_counts`."""
+    widest, near, cells = _region_wall_counts(labels, dist, count)
+    out = np.zeros(count + 1, dtype=np.bool_)
+    n = 0
+    for r in range(1, count + 1):
+        share = near[r] / max(cells[r], 1)  # as region_wall_stats divides
+        if (
+            (max_width >= 0 and widest[r] > max_width)
+            or (min_width >= 0 and widest[r] < min_width)
+            or (max_share >= 0.0 and share > max_share)
+        ):
+            out[r] = True
+            n += 1
+    return out, n
 
 
 def training_range(obstacle: np.ndarray) -> dict[str, float | int]:

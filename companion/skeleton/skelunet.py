@@ -19,7 +19,7 @@ from companion.maps.grid import PAPER_RESOLUTION_M
 from companion.maps.regions import SKELETON_CONNECTIVITY
 from companion.skeleton.base import check_free_mask, register_skeletonizer
 from companion.skeleton.classic import zhang_suen
-from companion.skeleton.features import CLIP_CELLS, region_wall_stats, wall_distance_cells
+from companion.skeleton.features import CLIP_CELLS, regions_outside, wall_distance_cells
 from companion.skeleton.inference import DEFAULT_DEVICE, load_runner
 from companion.skeleton.join import join_fragments
 
@@ -156,18 +156,12 @@ class SkelUnetSkeletonizer:
         mask = np.ascontiguousarray(free).view(np.uint8)
         n, labels = cv2.connectedComponents(mask, connectivity=SKELETON_CONNECTIVITY)
         n -= 1  # label 0 is the obstacle
-        width, wall_share = region_wall_stats(labels, n, dist)
-        outside = np.zeros(n + 1, dtype=bool)
-        if wide is not None:
-            outside |= width > wide
-        if narrow is not None:
-            outside |= width < narrow
-        if share is not None:
-            outside |= wall_share > share
-        outside[0] = False
-        if not outside.any():
+        outside, count = regions_outside(
+            labels, n, dist, max_width=wide, min_width=narrow, max_wall_share=share
+        )
+        if count == 0:
             return None, (labels, n)
-        return (outside[labels], int(outside.sum())), (labels, n)
+        return (outside[labels], count), (labels, n)
 
 
 register_skeletonizer("skelunet", SkelUnetSkeletonizer)

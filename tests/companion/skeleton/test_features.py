@@ -130,3 +130,44 @@ def test_region_wall_stats_and_training_range() -> None:
         "max_wall_share": 24 / 49,
     }
     assert training_range(np.ones((2, 5, 5), dtype=np.uint8))["min_region_width_cells"] == 0
+
+
+def test_regions_outside_equals_the_statistics_compared_in_numpy() -> None:
+    """The compiled bounds check gives what region_wall_stats and numpy's comparisons give, each bound
+    on or off, on the fresh and scattered maps and at bounds equal to a region's own values."""
+    from companion.maps.dungeon import generate_dungeons
+    from companion.maps.regions import free_regions
+    from companion.skeleton.features import region_wall_stats, regions_outside, wall_distance_cells
+
+    rng = np.random.default_rng(41)
+    maps = [m == 0 for m in generate_dungeons(20, seed=41)[0]]
+    maps += [rng.random((48, 64)) >= f for f in (0.05, 0.2, 0.4)]
+    checked = 0
+    for free in maps:
+        labels, count = free_regions(free, connectivity=8)
+        dist = wall_distance_cells(free)
+        width, share = region_wall_stats(labels, count, dist)
+        picks = [None, int(width[1:].max()), int(width[1:].min())]
+        shares = [None, float(share[1:].max()), float(share[1:].min()), 0.364]
+        for max_width in picks:
+            for min_width in picks:
+                for max_share in shares:
+                    expected = np.zeros(count + 1, dtype=bool)
+                    if max_width is not None:
+                        expected |= width > max_width
+                    if min_width is not None:
+                        expected |= width < min_width
+                    if max_share is not None:
+                        expected |= share > max_share
+                    expected[0] = False
+                    got, n = regions_outside(
+                        labels,
+                        count,
+                        dist,
+                        max_width=max_width,
+                        min_width=min_width,
+                        max_wall_share=max_share,
+                    )
+                    assert np.array_equal(got, expected) and n == int(expected.sum())
+                    checked += int(expected.any())
+    assert checked > 50  # the cases with a region outside (89 here)
