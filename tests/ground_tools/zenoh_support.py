@@ -12,6 +12,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,16 +37,23 @@ ANCHOR = {"lat_deg": 19.5, "lon_deg": -99.1, "alt_msl_m": 2240.0, "heading_deg":
 ALT_M = 2.0
 
 
+_RECENT_PORTS: deque[int] = deque(maxlen=64)  # the ports free_tcp_port gave out last
+
+
 def free_tcp_port() -> int:
-    """A TCP port in 17000-17999 free on 127.0.0.1 right now."""
+    """A TCP port in 17000-17999 free on 127.0.0.1 right now, and none of the last 64 this process was
+    given (a test that asks for several gets distinct ones)."""
     rng = random.Random(os.getpid() ^ time.monotonic_ns())
     for _ in range(200):
         port = rng.randint(17000, 17999)
+        if port in _RECENT_PORTS:
+            continue
         with socket.socket() as s:
             try:
                 s.bind(("127.0.0.1", port))
             except OSError:
                 continue
+        _RECENT_PORTS.append(port)
         return port
     raise RuntimeError("no free TCP port in 17000-17999")
 

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from pathlib import Path
 
@@ -35,11 +36,19 @@ GCS_SYSID = 255
 GCS_COMPID = 190
 
 
+_RECENT_PORTS: deque[int] = deque(maxlen=64)  # the ports free_port gave out last, never given again soon
+
+
 def free_port(kind: int = socket.SOCK_DGRAM) -> int:
-    """A port in 15000–15999 that is free for ``kind`` (UDP or TCP) on 127.0.0.1 right now."""
+    """A port in 15000–15999 that is free for ``kind`` (UDP or TCP) on 127.0.0.1 right now, and none of
+    the last 64 this process was given: a test that asks for several gets distinct ones (two drawn at
+    random alone coincide once in a thousand, and a GCS bound to the simulator's own port then reads
+    another GCS's packets)."""
     rng = random.Random(os.getpid() ^ time.monotonic_ns())
     for _ in range(200):
         port = rng.randint(15000, 15999)
+        if port in _RECENT_PORTS:
+            continue
         with socket.socket(socket.AF_INET, kind) as s:
             try:
                 s.bind(("127.0.0.1", port))
@@ -52,6 +61,7 @@ def free_port(kind: int = socket.SOCK_DGRAM) -> int:
                 s.bind(("127.0.0.1", port))
             except OSError:
                 continue
+        _RECENT_PORTS.append(port)
         return port
     raise RuntimeError("no free port in 15000-15999")
 
