@@ -159,7 +159,11 @@ class OnnxSkelUnet:
         return plane * np.float32(CELLS_PER_METRE)  # cells / 8 in the plane: exact in float32
 
     def probability_of_input(
-        self, planes: np.ndarray, shape: tuple[int, int], within: np.ndarray | None = None
+        self,
+        planes: np.ndarray,
+        shape: tuple[int, int],
+        within: np.ndarray | None = None,
+        pieces: tuple[np.ndarray, int] | None = None,
     ) -> np.ndarray:
         """Probabilities float32 (H, W) from :meth:`input_planes` of a map (H, W) = ``shape``.
 
@@ -167,7 +171,8 @@ class OnnxSkelUnet:
         graph then runs on windows of the planes, each holding some of them and the architecture's
         receptive radius around them (aligned to its strides), which gives them the whole map's values
         bit for bit (tested): one window around each of up to ``_MAX_WINDOWS`` pieces of ``within`` where
-        that is fewer cells than one window around all, and none where ``within`` is empty."""
+        that is fewer cells than one window around all, and none where ``within`` is empty. ``pieces``:
+        those pieces labelled 1..count (int (H, W), count) where the caller has them, else labelled here."""
         if within is None:
             return self._run_input(planes, shape)[0]
         out = np.zeros(shape, dtype=np.float32)
@@ -176,7 +181,9 @@ class OnnxSkelUnet:
         if not isinstance(self.arch, FoldUnetArch):  # the paper's valid convolutions: the whole map
             np.copyto(out, self._run_input(planes, shape)[0], where=within)
             return out
-        windows, labels = _windows(within, planes.shape[2:], self.arch)
+        if pieces is None:
+            pieces = free_regions(within, connectivity=8)
+        windows, labels = _windows(pieces, planes.shape[2:], self.arch)
         for k, (r0, r1, c0, c1) in enumerate(windows.tolist()):
             h, w = min(r1, shape[0]) - r0, min(c1, shape[1]) - c0
             y = self._run_input(np.ascontiguousarray(planes[:, :, r0:r1, c0:c1]), (h, w))[0]
@@ -197,14 +204,15 @@ _MAX_WINDOWS = 16  # more pieces to cover (specks all over): one window around t
 
 
 def _windows(
-    within: np.ndarray, padded: tuple[int, int], arch: FoldUnetArch
+    pieces: tuple[np.ndarray, int], padded: tuple[int, int], arch: FoldUnetArch
 ) -> tuple[np.ndarray, np.ndarray | None]:
     """Windows int64 (K, 4) (row_start, row_stop, col_start, col_stop) of the padded input planes
-    (H', W') = ``padded`` that cover the cells of ``within`` (not empty) with ``arch``'s receptive radius
-    around them, aligned to its strides, and the labels of the pieces they were made for: one window per
-    8-connected piece of ``within`` (up to ``_MAX_WINDOWS``; piece k + 1 for window k) where their cells
-    add up to fewer than one window around all of them, else that one (labels None: all of ``within``)."""
-    labels, count = free_regions(within, connectivity=8)
+    (H', W') = ``padded`` that cover the cells labelled in ``pieces`` (labels (H, W) 1..count, count >= 1:
+    the 8-connected pieces of the cells wanted) with ``arch``'s receptive radius around them, aligned to
+    its strides, and the labels of the pieces they were made for: one window per piece (up to
+    ``_MAX_WINDOWS``; piece k + 1 for window k) where their cells add up to fewer than one window around
+    all of them, else that one (labels None: all the cells wanted)."""
+    labels, count = pieces
     boxes = region_boxes(labels, count)[1:]
     whole = np.concatenate([boxes[:, [0, 2]].min(axis=0), boxes[:, [1, 3]].max(axis=0)])[[0, 2, 1, 3]]
     radius, step = arch.receptive_radius_px, arch.multiple_px

@@ -88,9 +88,13 @@ class SkelUnetSkeletonizer:
         self.runner = load_runner(
             DEFAULT_MODEL_PATH if model_path is None else Path(model_path), device=device, threads=threads
         )
-        self.max_wall_distance_cells = self._bound("max_wall_distance_cells", max_wall_distance_cells, int)
-        self.min_region_width_cells = self._bound("min_region_width_cells", min_region_width_cells, int)
-        self.max_wall_share = self._bound("max_wall_share", max_wall_share, float)
+        self.max_wall_distance_cells: int | None = self._bound(
+            "max_wall_distance_cells", max_wall_distance_cells, int
+        )
+        self.min_region_width_cells: int | None = self._bound(
+            "min_region_width_cells", min_region_width_cells, int
+        )
+        self.max_wall_share: float | None = self._bound("max_wall_share", max_wall_share, float)
 
     def _bound(self, key: str, value: object, kind: type) -> Any:
         """One bound of the validity range, ``kind`` int (cells) or float (a fraction): the model's record
@@ -118,28 +122,41 @@ class SkelUnetSkeletonizer:
         does not join there in practice)."""
         free = check_free_mask(free)
         planes = self.runner.input_planes(free)
-        outside, regions = self._out_of_range(free, self.runner.wall_distance_of_input(planes, free.shape))
-        within = None if outside is None else free & ~outside[0]
-        prob = self.runner.probability_of_input(planes, free.shape, within=within)
-        skel = (prob >= self.threshold) & free
+        flags, regions = self._out_of_range(free, self.runner.wall_distance_of_input(planes, free.shape))
         self.fallback_regions = 0
-        if outside is not None:
-            outside_mask, self.fallback_regions = outside
+        if flags is None:
+            prob = self.runner.probability_of_input(planes, free.shape)
+            skel = (prob >= self.threshold) & free
+        else:
+            assert regions is not None  # flags come with the labels they index
+            labels = regions[0]
+            # The regions in range, renumbered 1..k: the pieces the network's windows are made for.
+            keep = ~flags
+            keep[0] = False
+            pieces = (np.cumsum(keep, dtype=np.int32) * keep)[labels]
+            prob = self.runner.probability_of_input(
+                planes, free.shape, within=pieces > 0, pieces=(pieces, int(keep.sum()))
+            )
+            skel = (prob >= self.threshold) & free
+            outside_mask = flags[labels]
             skel[outside_mask] = zhang_suen(free & outside_mask)[outside_mask]
+            self.fallback_regions = int(flags.sum())
         return join_fragments(skel, prob, free, regions=regions) if self.join else skel
 
     def outside_range(self, free: np.ndarray) -> np.ndarray:
         """bool (H, W): the cells of the free regions outside the validity range, which
         :meth:`skeletonize` gives the Zhang-Suen skeleton."""
         free = check_free_mask(free)
-        outside = self._out_of_range(free)[0]
-        return np.zeros(free.shape, dtype=bool) if outside is None else outside[0]
+        flags, regions = self._out_of_range(free)
+        if flags is None or regions is None:
+            return np.zeros(free.shape, dtype=bool)
+        return flags[regions[0]]
 
     def _out_of_range(
         self, free: np.ndarray, dist: np.ndarray | None = None
-    ) -> tuple[tuple[np.ndarray, int] | None, tuple[np.ndarray, int] | None]:
-        """((cells of the free regions outside the validity range, their count) or None if none is, the
-        free regions (8-connected labels, count) where they were labelled, else None).
+    ) -> tuple[np.ndarray | None, tuple[np.ndarray, int] | None]:
+        """(bool (count + 1,): which free regions lie outside the validity range, or None if none does;
+        the free regions (8-connected labels, count) where they were labelled, else None).
 
         ``dist``: the cells' wall distances as the network's input plane holds them (clipped at
         ``CLIP_CELLS``), used where the too-wide bound lies below the clip; else a distance transform of
@@ -156,12 +173,10 @@ class SkelUnetSkeletonizer:
         mask = np.ascontiguousarray(free).view(np.uint8)
         n, labels = cv2.connectedComponents(mask, connectivity=SKELETON_CONNECTIVITY)
         n -= 1  # label 0 is the obstacle
-        outside, count = regions_outside(
+        flags, count = regions_outside(
             labels, n, dist, max_width=wide, min_width=narrow, max_wall_share=share
         )
-        if count == 0:
-            return None, (labels, n)
-        return (outside[labels], count), (labels, n)
+        return (flags if count else None), (labels, n)
 
 
 register_skeletonizer("skelunet", SkelUnetSkeletonizer)

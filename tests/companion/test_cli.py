@@ -10,6 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from companion.cli import COMMAND_MODULES, build_parser, main
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -33,10 +35,9 @@ def test_the_table_names_every_subcommand_and_its_module() -> None:
 
 
 def test_an_unknown_command_lists_them_all(capsys) -> None:
-    try:
+    with pytest.raises(SystemExit) as exc:
         main(["no-such-command"])
-    except SystemExit as exc:
-        assert exc.code == 2
+    assert exc.value.code == 2
     err = capsys.readouterr().err
     assert "invalid choice" in err and "plan" in err and "upload" in err
 

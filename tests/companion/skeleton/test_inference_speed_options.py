@@ -144,6 +144,13 @@ def test_the_wall_distance_read_off_the_input_plane_matches_a_fresh_distance_tra
     assert dist.max() == CLIP_CELLS  # the last hall is wider than the clip
 
 
+def _outside(skel: SkelUnetSkeletonizer, free: np.ndarray) -> tuple[np.ndarray, int] | None:
+    """(the cells of the regions outside the range, how many regions), None if none is; from the
+    skeletonizer's own distance transform (no input plane)."""
+    flags, regions = skel._out_of_range(free)
+    return None if flags is None else (flags[regions[0]], int(flags.sum()))
+
+
 def _reference_skeleton(skel: SkelUnetSkeletonizer, free: np.ndarray) -> np.ndarray:
     """The runtime skeleton the long way: the network on the whole map always, its own distance transform
     for the range, probability 0 outside the regions in range."""
@@ -151,7 +158,7 @@ def _reference_skeleton(skel: SkelUnetSkeletonizer, free: np.ndarray) -> np.ndar
     from companion.skeleton.join import join_fragments
 
     prob = skel.runner.probability(free)
-    wide = skel._out_of_range(free)[0]  # no plane: the separate distance transform
+    wide = _outside(skel, free)
     if wide is not None:
         prob = np.where(free & ~wide[0], prob, np.float32(0.0))
     raw = (prob >= 0.5) & free
@@ -173,7 +180,7 @@ def test_skeletonize_with_the_planes_distance_equals_the_two_transform_path():
     for free in [_hall(), *(m == 0 for m in maps)]:
         expected = _reference_skeleton(skel, free)
         assert np.array_equal(skel.skeletonize(free), expected)
-        wide = skel._out_of_range(free)[0]
+        wide = _outside(skel, free)
         assert skel.fallback_regions == (0 if wide is None else wide[1])
     skel.skeletonize(_hall())
     assert skel.fallback_regions == 1
@@ -212,7 +219,7 @@ def test_the_network_runs_only_around_the_regions_in_range():
     corners[2:22, 2:30] = corners[290:316, 296:318] = True
     skipped = windowed = several = 0
     for free in [_hall(), two_halls, hall_and_room, pocket, corners, *scaled, *(m == 0 for m in maps)]:
-        wide = skel._out_of_range(free)[0]
+        wide = _outside(skel, free)
         in_range = free if wide is None else free & ~wide[0]
         before = len(counting.shapes)
         out = skel.skeletonize(free)
