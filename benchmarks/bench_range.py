@@ -9,7 +9,7 @@ tiled mosaics), it runs
 (``min_region_width_cells=None, max_wall_share=None``: ``before``). It prints, per family: the maps where a
 region lies outside the new bounds only, the share of the free cells in such regions, the runtime
 skeleton's F1 against scikit-image's Zhang-Suen (pooled counts), and the median per map of the runtime
-skeleton's time over scikit-image's (each the best of three calls, one onnxruntime thread).
+skeleton's time over scikit-image's (each the median of three calls, one onnxruntime thread).
 
     python benchmarks/bench_range.py [--count 100] [--seed 2028] [--out t.md]
 """
@@ -17,14 +17,14 @@ skeleton's time over scikit-image's (each the best of three calls, one onnxrunti
 from __future__ import annotations
 
 import argparse
-import time
-from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 
 import numpy as np
 from skimage.morphology import skeletonize
+from timing import median_ms  # benchmarks/timing.py, beside this script
 
+from companion.learning.metrics import confusion_counts
 from companion.maps.dungeon import generate_dungeons
 from companion.maps.grid import OccupancyGrid
 from companion.maps.indoor import FAMILIES, generate_indoor_map
@@ -36,17 +36,13 @@ SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 MOVINGAI = ("den312d", "ht_chantry", "random-64-64-20", "room-64-64-8", "warehouse-10-20-10-2-1")
 
 
-def _best_s(fn: Callable[[], object], calls: int = 3) -> float:
-    best = np.inf
-    for _ in range(calls):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
+_CALLS = 3  # timed calls per map and method (median)
 
 
 def _counts(pred: np.ndarray, target: np.ndarray) -> np.ndarray:
-    return np.array([(pred & target).sum(), (pred & ~target).sum(), (~pred & target).sum()], dtype=float)
+    """TP, FP, FN of one map (``companion.learning.metrics.confusion_counts``)."""
+    tp, fp, _, fn = confusion_counts(pred[None], target[None])[0]
+    return np.array([tp, fp, fn], dtype=float)
 
 
 def family_row(
@@ -57,11 +53,11 @@ def family_row(
     maps_out = cells_out = cells = 0
     for free in frees:
         target = skeletonize(free)
-        peer = _best_s(partial(skeletonize, free))
+        peer = median_ms(partial(skeletonize, free), _CALLS)
         for tag, skel in (("before", before), ("after", after)):
             out = skel.skeletonize(free)
             counts[tag] += _counts(out, target)
-            ratios[tag].append(_best_s(partial(skel.skeletonize, free)) / peer)
+            ratios[tag].append(median_ms(partial(skel.skeletonize, free), _CALLS) / peer)
         extra = int(after.outside_range(free).sum() - before.outside_range(free).sum())
         maps_out += int(extra > 0)
         cells_out += extra

@@ -32,7 +32,6 @@ __all__ = [
     "model_input",
     "check_inputs",
     "wall_distance_cells",
-    "max_wall_distance_cells",
     "region_wall_stats",
     "regions_outside",
     "training_range",
@@ -78,13 +77,6 @@ def wall_distance_cells(free: np.ndarray, name: str = "dist_chessboard") -> np.n
     """float32 (H, W): each free cell's distance in cells to the nearest obstacle (``dist_l1`` or
     ``dist_chessboard``), unclipped; outside the map counts as obstacle, 0 on obstacle."""
     return _ring_distance(np.pad(np.asarray(free, dtype=np.uint8), 1), name)
-
-
-def max_wall_distance_cells(obstacle: np.ndarray) -> int:
-    """The largest chessboard distance in cells from a free cell to the nearest wall over obstacle maps
-    (N, H, W), 1 = obstacle: how wide a free space a model trained on them has seen (0 if none is free)."""
-    obstacle = np.asarray(obstacle)
-    return int(max((wall_distance_cells(m == 0).max(initial=0) for m in obstacle), default=0))
 
 
 def region_wall_stats(labels: np.ndarray, count: int, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -163,10 +155,11 @@ def _outside_counts(labels, dist, count, max_width, min_width, max_share):  # ty
 
 def training_range(obstacle: np.ndarray) -> dict[str, float | int]:
     """The free space a model trained on obstacle maps (N, H, W), 1 = obstacle, has seen, per free region
-    (8-connected, as the Zhang-Suen target counts them): ``max_wall_distance_cells``, the widest cell's
-    distance (:func:`max_wall_distance_cells`); ``min_region_width_cells``, the smallest region width (a
-    region's largest wall distance); ``max_wall_share``, the largest fraction of a region's cells next to a
-    wall. The runtime skeletonizer gives regions outside these bounds the Zhang-Suen skeleton."""
+    (8-connected, as the Zhang-Suen target counts them): ``max_wall_distance_cells``, the largest
+    chessboard distance in cells from a free cell to the nearest wall (the map's edge counts as one);
+    ``min_region_width_cells``, the smallest region width (a region's largest wall distance);
+    ``max_wall_share``, the largest fraction of a region's cells next to a wall. The runtime skeletonizer
+    gives regions outside these bounds the Zhang-Suen skeleton."""
     from companion.maps.regions import free_regions
 
     widest_cell, narrowest, share = 0, None, 0.0

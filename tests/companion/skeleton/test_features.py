@@ -10,8 +10,8 @@ from companion.skeleton.features import (
     CELLS_PER_METRE,
     CLIP_CELLS,
     FEATURES,
-    max_wall_distance_cells,
     model_input,
+    training_range,
 )
 
 
@@ -99,16 +99,16 @@ def test_max_wall_distance_over_maps() -> None:
     """The widest free space over a stack of maps, in chessboard cells; the map edge counts as wall."""
     room = np.zeros((2, 9, 9), dtype=np.uint8)
     room[0] = np.pad(_room(), ((2, 2), (1, 1)), constant_values=1)  # the 3×5 room: 2 cells
-    assert max_wall_distance_cells(room[:1]) == 2
-    assert max_wall_distance_cells(room) == 5  # the all-free 9×9 map: its centre is 5 from the edge
-    assert max_wall_distance_cells(np.ones((3, 4, 4), dtype=np.uint8)) == 0
+    assert training_range(room[:1])["max_wall_distance_cells"] == 2
+    assert training_range(room)["max_wall_distance_cells"] == 5  # the all-free 9×9 map: its centre is 5
+    assert training_range(np.ones((3, 4, 4), dtype=np.uint8))["max_wall_distance_cells"] == 0
 
 
 def test_region_wall_stats_and_training_range() -> None:
     """Per free region: its width (largest wall distance) and the share of its cells next to a wall;
     over maps, the widest cell, the narrowest region and the largest share."""
     from companion.maps.regions import free_regions
-    from companion.skeleton.features import region_wall_stats, training_range, wall_distance_cells
+    from companion.skeleton.features import region_wall_stats, wall_distance_cells
 
     obstacle = np.ones((12, 20), dtype=np.uint8)
     obstacle[1:6, 1:8] = 0  # a 5×7 room: width 3, its 20 boundary cells of 35 next to a wall
