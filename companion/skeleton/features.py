@@ -24,6 +24,7 @@ import numba
 import numpy as np
 
 from companion.maps.grid import PAPER_CELLS_PER_M
+from companion.maps.regions import free_regions
 
 __all__ = [
     "FEATURES",
@@ -160,8 +161,6 @@ def training_range(obstacle: np.ndarray) -> dict[str, float | int]:
     ``min_region_width_cells``, the smallest region width (a region's largest wall distance);
     ``max_wall_share``, the largest fraction of a region's cells next to a wall. The runtime skeletonizer
     gives regions outside these bounds the Zhang-Suen skeleton."""
-    from companion.maps.regions import free_regions
-
     widest_cell, narrowest, share = 0, None, 0.0
     for m in np.asarray(obstacle):
         free = m == 0

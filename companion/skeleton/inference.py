@@ -171,8 +171,11 @@ class OnnxSkelUnet:
         graph then runs on windows of the planes, each holding some of them and the architecture's
         receptive radius around them (aligned to its strides), which gives them the whole map's values
         bit for bit (tested): one window around each of up to ``_MAX_WINDOWS`` pieces of ``within`` where
-        that is fewer cells than one window around all, and none where ``within`` is empty. ``pieces``:
-        those pieces labelled 1..count (int (H, W), count) where the caller has them, else labelled here."""
+        that is fewer cells than one window around all, and none where ``within`` is empty. ``pieces``
+        instead of ``within``: those pieces already labelled 1..count (int (H, W), count), the cells
+        wanted being the labelled ones."""
+        if pieces is not None:
+            within = pieces[0] > 0
         if within is None:
             return self._run_input(planes, shape)[0]
         out = np.zeros(shape, dtype=np.float32)

@@ -134,9 +134,7 @@ class SkelUnetSkeletonizer:
             keep = ~flags
             keep[0] = False
             pieces = (np.cumsum(keep, dtype=np.int32) * keep)[labels]
-            prob = self.runner.probability_of_input(
-                planes, free.shape, within=pieces > 0, pieces=(pieces, int(keep.sum()))
-            )
+            prob = self.runner.probability_of_input(planes, free.shape, pieces=(pieces, int(keep.sum())))
             skel = (prob >= self.threshold) & free
             outside_mask = flags[labels]
             skel[outside_mask] = zhang_suen(free & outside_mask)[outside_mask]
