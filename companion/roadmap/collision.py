@@ -20,7 +20,16 @@ import cv2
 import numba
 import numpy as np
 
-__all__ = ["first_free_segment", "segments_collide", "segments_min", "touched_cells", "touched_cells_flat"]
+__all__ = [
+    "blocked_table",
+    "first_free_segment",
+    "room_for",
+    "segment_blocked",
+    "segments_collide",
+    "segments_min",
+    "touched_cells",
+    "touched_cells_flat",
+]
 
 # segments_collide builds a summed-area table of the blocked cells when it checks at least one segment per
 # this many cells (at 1024²: the table 0.44 ms, a walk ~80 ns a segment, so it pays from ~1 per 200 cells).
@@ -78,44 +87,57 @@ def _walk(x0, y0, x1, y1, rows, cols):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True, nogil=True)
+def room_for(longest):  # type: ignore[no-untyped-def]
+    """Cells one walk can write at most for segments whose longer side spans at most ``longest`` in
+    doubled coordinates: 3 per column or row."""
+    return 3 * (longest // 2 + 3)
+
+
+@numba.njit(cache=True, nogil=True)
 def _room(a, b):  # type: ignore[no-untyped-def]
-    """Cells one walk can write at most, over the segments (doubled a, b (N, 2)): 3 per column or row."""
+    """:func:`room_for` the longest of the segments (doubled a, b (N, 2))."""
     longest = 0
     for i in range(a.shape[0]):
         longest = max(longest, abs(b[i, 0] - a[i, 0]), abs(b[i, 1] - a[i, 1]))
-    return 3 * (longest // 2 + 3)
+    return room_for(longest)
+
+
+@numba.njit(cache=True, nogil=True)
+def segment_blocked(blocked, boxes, x0, y0, x1, y1, rows, cols):  # type: ignore[no-untyped-def]
+    """Whether the segment (doubled coordinates) touches a blocked cell or leaves the map, for compiled
+    callers. ``boxes``: the blocked cells' summed-area table (H + 1, W + 1, :func:`blocked_table`), which
+    clears a segment whose cells' box holds none, or empty (always walk); ``rows``, ``cols``: scratch
+    room for the walk (:func:`_room` of the longest segment)."""
+    h, w = blocked.shape
+    if boxes.shape[0]:
+        # The walk's cells lie in the box of columns ceil((x_min - 1) / 2) .. floor((x_max + 1) / 2) and
+        # the rows alike (doubled coordinates); inside the map and free of blocked cells: clear.
+        c_lo, c_hi = -((1 - min(x0, x1)) // 2), (max(x0, x1) + 1) // 2
+        r_lo, r_hi = -((1 - min(y0, y1)) // 2), (max(y0, y1) + 1) // 2
+        if r_lo >= 0 and c_lo >= 0 and r_hi < h and c_hi < w:
+            inside = (
+                boxes[r_hi + 1, c_hi + 1] - boxes[r_lo, c_hi + 1] - boxes[r_hi + 1, c_lo] + boxes[r_lo, c_lo]
+            )
+            if inside == 0:
+                return False
+    m = _walk(x0, y0, x1, y1, rows, cols)
+    for j in range(m):
+        r, c = rows[j], cols[j]
+        if r < 0 or r >= h or c < 0 or c >= w or blocked[r, c]:
+            return True
+    return False
 
 
 @numba.njit(cache=True, nogil=True)
 def _collide(blocked, boxes, a, b):  # type: ignore[no-untyped-def]
     """``boxes``: the blocked cells' summed-area table (H + 1, W + 1), or empty (walk every segment)."""
-    h, w = blocked.shape
     n = a.shape[0]
     out = np.zeros(n, dtype=np.bool_)
     room = _room(a, b)
     rows = np.empty(room, dtype=np.int64)
     cols = np.empty(room, dtype=np.int64)
     for i in range(n):
-        if boxes.shape[0]:
-            # The walk's cells lie in the box of columns ceil((x_min - 1) / 2) .. floor((x_max + 1) / 2)
-            # and the rows alike (doubled coordinates); inside the map and free of blocked cells: clear.
-            c_lo, c_hi = -((1 - min(a[i, 0], b[i, 0])) // 2), (max(a[i, 0], b[i, 0]) + 1) // 2
-            r_lo, r_hi = -((1 - min(a[i, 1], b[i, 1])) // 2), (max(a[i, 1], b[i, 1]) + 1) // 2
-            if r_lo >= 0 and c_lo >= 0 and r_hi < h and c_hi < w:
-                inside = (
-                    boxes[r_hi + 1, c_hi + 1]
-                    - boxes[r_lo, c_hi + 1]
-                    - boxes[r_hi + 1, c_lo]
-                    + boxes[r_lo, c_lo]
-                )
-                if inside == 0:
-                    continue
-        m = _walk(a[i, 0], a[i, 1], b[i, 0], b[i, 1], rows, cols)
-        for j in range(m):
-            r, c = rows[j], cols[j]
-            if r < 0 or r >= h or c < 0 or c >= w or blocked[r, c]:
-                out[i] = True
-                break
+        out[i] = segment_blocked(blocked, boxes, a[i, 0], a[i, 1], b[i, 0], b[i, 1], rows, cols)
     return out
 
 
@@ -192,13 +214,17 @@ def segments_collide(blocked: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.
     """
     a, b = _endpoints(p0, p1)
     blocked = np.ascontiguousarray(blocked, dtype=bool)
-    if blocked.size and a.shape[0] * _SEGMENTS_FOR_BOXES >= blocked.size:
-        # Many segments (a roadmap's k-NN edges): a summed-area table of the blocked cells clears in O(1)
-        # every segment whose cells' bounding box holds none (all but 0.3–0.6 % of a skeleton's edges).
-        boxes = cv2.integral(blocked.view(np.uint8), sdepth=cv2.CV_32S)
-    else:
-        boxes = np.zeros((0, 0), dtype=np.int32)
-    return _collide(blocked, boxes, a, b)
+    return _collide(blocked, blocked_table(blocked, a.shape[0]), a, b)
+
+
+def blocked_table(blocked: np.ndarray, n_segments: int) -> np.ndarray:
+    """The summed-area table int32 (H + 1, W + 1) of ``blocked`` bool (H, W, contiguous) that
+    :func:`segment_blocked` reads, where ``n_segments`` segments make it pay, else an empty one (walk
+    each): with many segments (a roadmap's k-NN edges) it clears in O(1) every segment whose cells' box
+    holds no blocked cell (all but 0.3–0.6 % of a skeleton's edges)."""
+    if blocked.size and n_segments * _SEGMENTS_FOR_BOXES >= blocked.size:
+        return cv2.integral(blocked.view(np.uint8), sdepth=cv2.CV_32S)
+    return np.zeros((0, 0), dtype=np.int32)
 
 
 def first_free_segment(blocked: np.ndarray, start_xy: tuple[int, int], ends_xy: np.ndarray) -> int:
@@ -219,7 +245,7 @@ def _first_free(blocked, x, y, ends):  # type: ignore[no-untyped-def]
     longest = 0
     for i in range(ends.shape[0]):
         longest = max(longest, abs(ends[i, 0] - x), abs(ends[i, 1] - y))
-    room = 3 * (longest + 3)  # as _room, in doubled coordinates
+    room = room_for(2 * longest)  # doubled coordinates
     rows = np.empty(room, dtype=np.int64)
     cols = np.empty(room, dtype=np.int64)
     for i in range(ends.shape[0]):

@@ -24,7 +24,7 @@ from companion.maps.arrays import unique_sorted
 from companion.maps.cell_search import root, union_by_size
 from companion.maps.gridpaths import spanning_links
 from companion.maps.regions import region_boxes
-from companion.roadmap.collision import segments_collide
+from companion.roadmap.collision import blocked_table, room_for, segment_blocked
 from companion.roadmap.components import component_ids
 from companion.roadmap.nearby import nearest_others
 
@@ -87,32 +87,25 @@ def repair_roadmap(
     vertex_at[v_arr[:, 0], v_arr[:, 1]] = np.arange(len(v_arr))
     added: list[np.ndarray] = []  # grid-bridge cells that became vertices, in id order
     n_vertices = len(v_arr)
-    xy = v_arr[:, ::-1].astype(np.float64)
+    table = None  # the occupied cells' summed-area table for the straight bridges' checks, when it pays
     by_region = np.argsort(region_of, kind="stable")
     first = np.searchsorted(region_of[by_region], broken)
     last = np.searchsorted(region_of[by_region], broken, side="right")
     for region, i0, i1 in zip(broken.tolist(), first.tolist(), last.tolist(), strict=True):
         idx = by_region[i0:i1]
-        # Candidate straight bridges: each vertex to its nearest vertices of the region in other components.
-        nb = nearest_others(v_arr[idx], _CANDIDATES_PER_VERTEX)
-        src = np.repeat(idx, nb.shape[1])
-        dst = idx[nb.reshape(-1)]
-        cross = comp[src] != comp[dst]
-        src, dst = src[cross], dst[cross]
-        step = v_arr[src] - v_arr[dst]
-        dd = np.sqrt((step * step).sum(axis=1).astype(np.float64))
-        order = np.argsort(dd, kind="stable")
-        src, dst = src[order], dst[order]
-        ok = ~segments_collide(occupied, xy[src], xy[dst]) if src.size else np.zeros(0, dtype=bool)
-        # Kruskal over the components, shortest first: a union-find over the region's component labels
-        # (``names``), a set's root the larger (ties: the smaller label).
+        # Candidate straight bridges: each vertex to its nearest vertices of the region in other components,
+        # shortest first; Kruskal over the components takes those whose segment is free: a union-find over
+        # the region's component labels (``names``), a set's root the larger (ties: the smaller label).
         region_labels = comp[idx]
         names = unique_sorted(region_labels)
         parent, size = np.arange(names.size), np.ones(names.size, dtype=np.int64)
-        src, dst = src[ok], dst[ok]
-        pair = np.searchsorted(names, comp[src]), np.searchsorted(names, comp[dst])
-        merged = _merge_pairs(parent, size, *pair)
-        new_edges.append(np.sort(np.stack([src[merged], dst[merged]], axis=1), axis=1))
+        group = np.searchsorted(names, region_labels)
+        region_rc = v_arr[idx]
+        near, far = _bridge_candidates(region_rc, nearest_others(region_rc, _CANDIDATES_PER_VERTEX), group)
+        if table is None or table.size == 0:  # built once, at the first region with candidates enough
+            table = blocked_table(occupied, near.size)
+        merged = _kruskal_bridges(occupied, table, region_rc, near, far, group, parent, size)
+        new_edges.append(np.sort(np.stack([idx[near[merged]], idx[far[merged]]], axis=1), axis=1))
         report["straight_bridges"] += int(merged.sum())
         # What straight segments could not join: grid paths, in rounds of one multi-source pass over the
         # region each (every component's cheapest link to another, Borůvka's rounds; a later round also
@@ -123,7 +116,6 @@ def repair_roadmap(
         # Corner bridges: two vertices diagonal to each other whose segment grazes an occupied cell at
         # the corner (a skeleton in a corridor two cells wide, or beside a speck of noise, breaks there by
         # the thousand) are joined through the free cell beside both: the shortest grid bridge there is.
-        region_rc = v_arr[idx]
         corner_cells, corner_edges, corner_label = _corner_bridges(
             free, vertex_at, region_rc, idx, vertex_label, names, parent, size, n_vertices
         )
@@ -180,10 +172,105 @@ def repair_roadmap(
                 break
             if n_links < minor or after == before:  # some found no other within reach: farther
                 radius *= 2
-    all_edges = np.concatenate([e_arr, *new_edges])
     v_all = np.concatenate([v_arr, *added]) if added else v_arr
-    key = unique_sorted(all_edges[:, 0] * len(v_all) + all_edges[:, 1])
-    return v_all, np.stack([key // len(v_all), key % len(v_all)], axis=1), report
+    return v_all, _with_edges(e_arr, np.concatenate(new_edges), len(v_all)), report
+
+
+def _with_edges(edges: np.ndarray, more: np.ndarray, n_vertices: int) -> np.ndarray:
+    """The distinct rows of ``edges`` and ``more`` (int (E, 2)), sorted by (first, second). Where
+    ``edges`` is sorted and distinct already (the k-NN graph's), the few ``more`` are merged into it."""
+    base = edges[:, 0] * n_vertices + edges[:, 1]
+    key = unique_sorted(more[:, 0] * n_vertices + more[:, 1])
+    if not (base[1:] > base[:-1]).all():
+        key = unique_sorted(np.concatenate([base, key]))
+        return np.stack([key // n_vertices, key % n_vertices], axis=1)
+    at = np.searchsorted(base, key)
+    fresh = base[np.minimum(at, base.size - 1)] != key if base.size else np.ones(key.size, dtype=bool)
+    key, at = key[fresh], at[fresh]
+    return _insert_rows(edges, at, np.stack([key // n_vertices, key % n_vertices], axis=1))
+
+
+@numba.njit(cache=True, nogil=True)
+def _insert_rows(rows, at, more):  # type: ignore[no-untyped-def]
+    """``np.insert(rows, at, more, axis=0)`` for ``at`` ascending, in one pass."""
+    out = np.empty((rows.shape[0] + more.shape[0], rows.shape[1]), dtype=rows.dtype)
+    i = j = 0
+    for o in range(out.shape[0]):
+        if j < at.size and at[j] == i:
+            out[o] = more[j]
+            j += 1
+        else:
+            out[o] = rows[i]
+            i += 1
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _bridge_candidates(rc, nb, group):  # type: ignore[no-untyped-def]
+    """The candidate straight bridges of one region: each vertex (cells ``rc`` (N, 2)) to each of its
+    nearest others ``nb`` (N, k) (positions) in another component (``group`` (N,): a union-find element
+    per component), each pair once (where it first appears, vertex by vertex), shortest first (ties in
+    that order). Returns (near, far) int64 positions."""
+    n, k = nb.shape
+    near = np.empty(n * k, dtype=np.int64)
+    far = np.empty(n * k, dtype=np.int64)
+    d2 = np.empty(n * k, dtype=np.int64)
+    m = 0
+    longest = 0
+    for p in range(n):
+        for j in range(k):
+            q = nb[p, j]
+            if group[q] == group[p]:
+                continue
+            if q < p:  # listed from q's side already if p is among q's nearest
+                seen = False
+                for t in range(k):
+                    if nb[q, t] == p:
+                        seen = True
+                        break
+                if seen:
+                    continue
+            dr, dc = rc[p, 0] - rc[q, 0], rc[p, 1] - rc[q, 1]
+            near[m], far[m], d2[m] = p, q, dr * dr + dc * dc
+            longest = max(longest, d2[m])
+            m += 1
+    # Stable order by squared length (the same order as by length): counting sort over a small range.
+    if longest <= 4 * m + 1024:
+        start = np.zeros(longest + 2, dtype=np.int64)
+        for t in range(m):
+            start[d2[t] + 1] += 1
+        for v in range(longest + 1):
+            start[v + 1] += start[v]
+        order = np.empty(m, dtype=np.int64)
+        for t in range(m):
+            order[start[d2[t]]] = t
+            start[d2[t]] += 1
+    else:
+        order = np.argsort(d2[:m], kind="mergesort")
+    return near[order], far[order]
+
+
+@numba.njit(cache=True, nogil=True)
+def _kruskal_bridges(occupied, table, rc, near, far, group, parent, size):  # type: ignore[no-untyped-def]
+    """Kruskal over the candidates (near, far) in order: each joins its two sets (union-find ``parent``,
+    ``size`` over ``group``'s elements, in place) when they are still apart and its segment touches no
+    occupied cell (checked only then; ``table``: :func:`blocked_table`). Returns bool: which joined."""
+    longest = 0
+    for t in range(near.size):
+        p, q = near[t], far[t]
+        longest = max(longest, abs(rc[p, 0] - rc[q, 0]), abs(rc[p, 1] - rc[q, 1]))
+    rows = np.empty(room_for(2 * longest), dtype=np.int64)
+    cols = np.empty_like(rows)
+    merged = np.zeros(near.size, dtype=np.bool_)
+    for t in range(near.size):
+        p, q = near[t], far[t]
+        if root(parent, group[p]) == root(parent, group[q]):
+            continue
+        x0, y0, x1, y1 = 2 * rc[p, 1], 2 * rc[p, 0], 2 * rc[q, 1], 2 * rc[q, 0]
+        if segment_blocked(occupied, table, x0, y0, x1, y1, rows, cols):
+            continue
+        merged[t] = union_by_size(parent, size, group[p], group[q])
+    return merged
 
 
 @numba.njit(cache=True, nogil=True)

@@ -1,0 +1,97 @@
+"""Repair's compiled straight-bridge step and edge merge against the plain numpy they replaced: every
+vertex's candidates in another component, all of them checked for collisions, then Kruskal shortest
+first; and the sorted, distinct union of the edges."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from companion.maps.arrays import unique_sorted
+from companion.maps.maze import generate_maze
+from companion.roadmap.collision import blocked_table, segments_collide
+from companion.roadmap.components import component_ids
+from companion.roadmap.graph import knn_edges
+from companion.roadmap.nearby import nearest_others
+from companion.roadmap.repair import _bridge_candidates, _kruskal_bridges, _merge_pairs, _with_edges
+from companion.skeleton.classic import zhang_suen
+
+
+def _reference_bridges(occupied, rc, nb, group, n_groups):
+    """The bridges (sorted position pairs) the numpy code chose: every cross candidate, collisions of all."""
+    src = np.repeat(np.arange(len(rc)), nb.shape[1])
+    dst = nb.reshape(-1)
+    cross = group[src] != group[dst]
+    src, dst = src[cross], dst[cross]
+    step = rc[src] - rc[dst]
+    order = np.argsort(np.sqrt((step * step).sum(axis=1).astype(np.float64)), kind="stable")
+    src, dst = src[order], dst[order]
+    xy = rc[:, ::-1].astype(np.float64)
+    ok = ~segments_collide(occupied, xy[src], xy[dst])
+    parent, size = np.arange(n_groups), np.ones(n_groups, dtype=np.int64)
+    merged = _merge_pairs(parent, size, group[src[ok]], group[dst[ok]])
+    pairs = np.sort(np.stack([src[ok][merged], dst[ok][merged]], axis=1), axis=1)
+    return pairs, parent
+
+
+def _cases():
+    rng = np.random.default_rng(11)
+    for corridor in (1, 2, 3):
+        free = generate_maze(96, corridor, rng) == 0
+        yield f"maze {corridor}", free, np.argwhere(zhang_suen(free)), 0.3, 6
+    for fraction in (0.1, 0.25):
+        free = rng.random((80, 90)) >= fraction
+        yield f"random {fraction}", free, np.argwhere(free), 0.6, 6
+    free = np.ones((40, 40), dtype=bool)
+    yield "open, duplicate cells", free, rng.integers(0, 40, (300, 2)), 0.5, 1
+
+
+@pytest.mark.parametrize(
+    "name, free, cells, drop, k", list(_cases()), ids=lambda x: x if isinstance(x, str) else ""
+)
+def test_straight_bridges_are_the_numpy_ones(name, free, cells, drop, k) -> None:
+    rng = np.random.default_rng(5)
+    occupied = ~free
+    rc = cells[rng.random(len(cells)) >= drop].astype(np.int64)
+    comp = component_ids(len(rc), knn_edges(rc, occupied, k))
+    names = unique_sorted(comp)
+    group = np.searchsorted(names, comp)
+    assert names.size > 3, name  # the case has components to join
+    nb = nearest_others(rc, 8)
+    want, want_parent = _reference_bridges(occupied, rc, nb, group, names.size)
+    assert len(want) > 0, name
+    near, far = _bridge_candidates(rc, nb, group)
+    pair_keys = np.minimum(near, far) * len(rc) + np.maximum(near, far)
+    assert unique_sorted(pair_keys).size == pair_keys.size, f"{name}: a candidate twice"
+    for with_table in (False, True):
+        parent, size = np.arange(names.size), np.ones(names.size, dtype=np.int64)
+        table = blocked_table(occupied, 10**9) if with_table else np.zeros((0, 0), dtype=np.int32)
+        merged = _kruskal_bridges(occupied, table, rc, near, far, group, parent, size)
+        got = np.sort(np.stack([near[merged], far[merged]], axis=1), axis=1)
+        np.testing.assert_array_equal(got, want, err_msg=name)
+        np.testing.assert_array_equal(
+            [_root(parent, i) for i in range(names.size)], [_root(want_parent, i) for i in range(names.size)]
+        )
+
+
+def _root(parent, i):
+    while parent[i] != i:
+        i = parent[i]
+    return i
+
+
+def test_with_edges_is_the_sorted_distinct_union() -> None:
+    rng = np.random.default_rng(3)
+    n = 500
+    for base_sorted in (True, False):
+        keys = unique_sorted(rng.integers(0, n * n, 2000))
+        edges = np.stack([keys // n, keys % n], axis=1)
+        if not base_sorted:
+            edges = edges[rng.permutation(len(edges))]
+        more = np.concatenate([edges[rng.integers(0, len(edges), 50)], rng.integers(0, n, (80, 2))])
+        more = np.concatenate([more, more[:10], [[0, 0], [n - 1, n - 1]]])
+        got = _with_edges(edges, more, n)
+        want = np.unique(np.concatenate([edges, more]), axis=0)
+        np.testing.assert_array_equal(got, want)
+    empty = np.zeros((0, 2), dtype=np.int64)
+    np.testing.assert_array_equal(_with_edges(empty, np.array([[2, 3], [1, 4], [2, 3]]), 5), [[1, 4], [2, 3]])
