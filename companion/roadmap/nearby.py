@@ -7,15 +7,18 @@ roadmap. scipy's KD-tree answers the same question in ~22 µs per call from Pyth
 roadmap query's time; this call takes a few microseconds.
 
 :func:`nearest_others` gives every vertex its k nearest other vertices (the roadmap's k-NN graph,
-:func:`knn_pairs`, and repair's candidate bridges): first by scanning a few square rings of cells
-around each vertex in an index image of the vertices' box, which settles a skeleton's cells; the
-vertices whose nearest lie farther (sparse samples) through buckets sized to the density.
+:func:`knn_pairs`, and repair's candidate bridges): first by visiting the cells of a small disc around
+each vertex, nearest first, in an index image of the vertices' box, which settles a skeleton's cells
+(the few it leaves: square rings of cells farther out); the vertices whose nearest lie farther (sparse
+samples) through buckets sized to the density.
 
 Distances are exact (squared, integer); among equally near vertices the smaller index comes first, in
 every function here (scipy's KD-tree leaves the order of ties unspecified).
 """
 
 from __future__ import annotations
+
+from functools import lru_cache
 
 import numba
 import numpy as np
@@ -25,14 +28,27 @@ from companion.maps.arrays import unique_sorted
 __all__ = ["BUCKET_CELLS", "VertexBuckets", "nearest_others", "knn_pairs"]
 
 BUCKET_CELLS = 16
-# nearest_others scans square rings of cells up to this chessboard radius around each vertex in an index
-# image (when the image has at most this many cells a vertex), else it searches buckets.
+# nearest_others visits the cells nearer than this radius + 1 around each vertex in an index image (when
+# the image has at most this many cells a vertex), else it searches buckets.
 _IMAGE_MAX_RING = 6
 _IMAGE_MAX_CELLS_PER_VERTEX = 1024
 # The image is used when the rings settle at least this share of every _IMAGE_PROBE_STEP-th vertex; the
 # few that remain then scan on until settled.
 _IMAGE_MIN_SETTLED = 15 / 16
 _IMAGE_PROBE_STEP = 16
+
+
+@lru_cache(maxsize=4)
+def _disc_offsets(max_ring: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(row, col offsets, squared lengths) int64 of the cells nearer than ``max_ring + 1`` to a cell
+    (the disc that a chessboard radius of ``max_ring`` holds whole), by squared length."""
+    span = np.arange(-max_ring, max_ring + 1)
+    dr, dc = (a.reshape(-1) for a in np.meshgrid(span, span, indexing="ij"))
+    d2 = dr * dr + dc * dc
+    keep = d2 < (max_ring + 1) ** 2
+    order = np.argsort(d2[keep], kind="stable")
+    dr, dc, d2 = (np.ascontiguousarray(x[keep][order], dtype=np.int64) for x in (dr, dc, d2))
+    return dr, dc, d2
 
 
 class VertexBuckets:
@@ -106,10 +122,11 @@ def nearest_others(vertices_rc: np.ndarray, k: int) -> np.ndarray:
         rows, cols = np.ascontiguousarray(rel[:, 0]), np.ascontiguousarray(rel[:, 1])
         head, after = _index_image(rows, cols, n_r, n_c)
         probe = np.arange(0, n, _IMAGE_PROBE_STEP)
-        settled = _scan_rings(head, after, rows, cols, n_c, _IMAGE_MAX_RING, probe, out)
+        disc = _disc_offsets(_IMAGE_MAX_RING)
+        settled = _scan_disc(head, after, rows, cols, n_c, *disc, probe, out)
         if settled.mean() >= _IMAGE_MIN_SETTLED:  # close together: the image settles (nearly) all
             others = np.flatnonzero(np.arange(n) % _IMAGE_PROBE_STEP)  # the vertices the probe left
-            done = _scan_rings(head, after, rows, cols, n_c, _IMAGE_MAX_RING, others, out)
+            done = _scan_disc(head, after, rows, cols, n_c, *disc, others, out)
             rest = np.concatenate([probe[settled == 0], others[done == 0]])
             _scan_rings(head, after, rows, cols, n_c, max(n_r, n_c), rest, out)  # the few far ones
             return out
@@ -273,6 +290,43 @@ def _scan_rings(head, after, rows, cols, n_c, max_ring, which, out):  # type: ig
                             j = after[j]
                     c += 1 if whole_row else 2 * rho  # else only the ring's two ends on this row
             if found == k and ((rho + 1) * (rho + 1) > best_d[k - 1] or rho >= whole_box):
+                settled[q] = 1
+                for m in range(k):
+                    out[i, m] = best_i[m]
+                break
+    return settled
+
+
+@numba.njit(cache=True, nogil=True)
+def _scan_disc(head, after, rows, cols, n_c, off_r, off_c, off_d2, which, out):  # type: ignore[no-untyped-def]
+    """:func:`_scan_rings` within a disc: the cells at offsets (``off_r``, ``off_c``) around each vertex,
+    in order of their squared length ``off_d2`` (:func:`_disc_offsets`), so that the vertices come nearest
+    first, and a vertex is settled once k are found when every cell as near as the k-th has been seen
+    (fewer cells than the square rings: a disc, and no ring beyond the k-th distance). Returns uint8
+    (len(which),): 1 where settled within the disc (its row of ``out`` written)."""
+    n_r = head.size // n_c
+    k = out.shape[1]
+    settled = np.zeros(which.size, dtype=np.uint8)
+    best_d = np.empty(k, dtype=np.int64)
+    best_i = np.empty(k, dtype=np.int64)
+    n_off = off_r.size
+    for q in range(which.size):
+        i = which[q]
+        r0, c0 = rows[i], cols[i]
+        found = 0
+        t = 0
+        while t < n_off:
+            d2 = off_d2[t]
+            while t < n_off and off_d2[t] == d2:  # every cell at this distance
+                r, c = r0 + off_r[t], c0 + off_c[t]
+                if 0 <= r < n_r and 0 <= c < n_c:
+                    j = head[r * n_c + c]
+                    while j >= 0:
+                        if j != i:
+                            found = _offer(d2, j, k, best_d, best_i, found)
+                        j = after[j]
+                t += 1
+            if found == k:
                 settled[q] = 1
                 for m in range(k):
                     out[i, m] = best_i[m]

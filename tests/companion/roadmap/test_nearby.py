@@ -60,19 +60,21 @@ def _vertex_sets(rng: np.random.Generator):  # type: ignore[no-untyped-def]
         yield np.stack([t * a[0] + b[0], t * a[1] + b[1]], axis=1)
 
 
-@pytest.mark.parametrize("path", ["auto", "image", "buckets", "rings, then the far ones"])
+@pytest.mark.parametrize(
+    "path", ["auto", "image", "a wide disc", "buckets", "a disc of radius 1, then rings for the far ones"]
+)
 def test_nearest_others_is_brute_force_with_ties_to_the_smaller_index(
     path: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    if path == "image":  # every vertex settled in the image, however far its rings reach
-        monkeypatch.setattr(nearby, "_IMAGE_MAX_RING", 10**6)
-        monkeypatch.setattr(nearby, "_IMAGE_MAX_CELLS_PER_VERTEX", 10**9)
-    elif path == "buckets":  # no image at all
-        monkeypatch.setattr(nearby, "_IMAGE_MAX_CELLS_PER_VERTEX", 0)
-    elif path == "rings, then the far ones":  # one ring first: many go on scanning
-        monkeypatch.setattr(nearby, "_IMAGE_MAX_RING", 1)
+    if path != "auto" and path != "buckets":  # in the image, whatever the probe settles
         monkeypatch.setattr(nearby, "_IMAGE_MAX_CELLS_PER_VERTEX", 10**9)
         monkeypatch.setattr(nearby, "_IMAGE_MIN_SETTLED", 0.0)
+    if path == "a wide disc":  # nearly every vertex settled in the disc
+        monkeypatch.setattr(nearby, "_IMAGE_MAX_RING", 60)
+    elif path == "buckets":  # no image at all
+        monkeypatch.setattr(nearby, "_IMAGE_MAX_CELLS_PER_VERTEX", 0)
+    elif path.startswith("a disc of radius 1"):  # many go on to the rings
+        monkeypatch.setattr(nearby, "_IMAGE_MAX_RING", 1)
     rng = np.random.default_rng(11)
     for v in _vertex_sets(rng):
         k = int(rng.integers(1, 12))
