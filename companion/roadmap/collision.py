@@ -11,26 +11,32 @@ column the segment's y-range spans at most one cell height, so at most three row
 their indices come from exact floor/ceil divisions. Work is proportional to the segment's length (a
 collision check stops at the first blocked cell); one compiled walk (:func:`_walk`) serves every
 function here. :func:`segments_collide` on many segments first reads a summed-area table of the blocked
-cells over the box that holds a segment's cells and walks only the segments whose box holds one.
+cells over the box that holds a segment's cells, and checks only the segments whose box holds one: a
+short one between cell centres by the cells tabled for its offset (translation does not change them),
+a longer one by the walk.
 """
 
 from __future__ import annotations
+
+from functools import lru_cache
 
 import cv2
 import numba
 import numpy as np
 
 __all__ = [
-    "blocked_table",
     "first_free_segment",
-    "room_for",
-    "segment_blocked",
+    "doubled_segments_blocked",
+    "segment_tables",
     "segments_collide",
     "segments_min",
     "touched_cells",
     "touched_cells_flat",
 ]
 
+# doubled_segments_blocked reads the cells of a segment between cell centres at most this many rows and
+# columns apart from a table (the cells are the same at every translation), instead of walking them.
+_SHORT_SPAN = 8
 # segments_collide builds a summed-area table of the blocked cells when it checks at least one segment per
 # this many cells (at 1024²: the table 0.44 ms, a walk ~80 ns a segment, so it pays from ~1 per 200 cells).
 _SEGMENTS_FOR_BOXES = 128
@@ -103,41 +109,72 @@ def _room(a, b):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True, nogil=True)
-def segment_blocked(blocked, boxes, x0, y0, x1, y1, rows, cols):  # type: ignore[no-untyped-def]
-    """Whether the segment (doubled coordinates) touches a blocked cell or leaves the map, for compiled
-    callers. ``boxes``: the blocked cells' summed-area table (H + 1, W + 1, :func:`blocked_table`), which
-    clears a segment whose cells' box holds none, or empty (always walk); ``rows``, ``cols``: scratch
-    room for the walk (:func:`_room` of the longest segment)."""
-    h, w = blocked.shape
-    if boxes.shape[0]:
-        # The walk's cells lie in the box of columns ceil((x_min - 1) / 2) .. floor((x_max + 1) / 2) and
-        # the rows alike (doubled coordinates); inside the map and free of blocked cells: clear.
-        c_lo, c_hi = -((1 - min(x0, x1)) // 2), (max(x0, x1) + 1) // 2
-        r_lo, r_hi = -((1 - min(y0, y1)) // 2), (max(y0, y1) + 1) // 2
-        if r_lo >= 0 and c_lo >= 0 and r_hi < h and c_hi < w:
-            inside = (
-                boxes[r_hi + 1, c_hi + 1] - boxes[r_lo, c_hi + 1] - boxes[r_hi + 1, c_lo] + boxes[r_lo, c_lo]
-            )
-            if inside == 0:
-                return False
-    m = _walk(x0, y0, x1, y1, rows, cols)
-    for j in range(m):
-        r, c = rows[j], cols[j]
-        if r < 0 or r >= h or c < 0 or c >= w or blocked[r, c]:
-            return True
-    return False
+def _short_walks(span):  # type: ignore[no-untyped-def]
+    """The cells (row, col offsets) each segment from a cell centre to another at most ``span`` rows and
+    columns away touches, by offset ((dr + span) · (2 span + 1) + dc + span): CSR (start, rows, cols)."""
+    side = 2 * span + 1
+    room = room_for(2 * span)
+    rows = np.empty(room, dtype=np.int64)
+    cols = np.empty(room, dtype=np.int64)
+    start = np.zeros(side * side + 1, dtype=np.int64)
+    out_r = np.empty(side * side * room, dtype=np.int64)
+    out_c = np.empty(side * side * room, dtype=np.int64)
+    at = 0
+    for dr in range(-span, span + 1):
+        for dc in range(-span, span + 1):
+            m = _walk(0, 0, 2 * dc, 2 * dr, rows, cols)
+            out_r[at : at + m] = rows[:m]
+            out_c[at : at + m] = cols[:m]
+            at += m
+            start[(dr + span) * side + dc + span + 1] = at
+    return start, out_r[:at].copy(), out_c[:at].copy()
 
 
 @numba.njit(cache=True, nogil=True)
-def _collide(blocked, boxes, a, b):  # type: ignore[no-untyped-def]
-    """``boxes``: the blocked cells' summed-area table (H + 1, W + 1), or empty (walk every segment)."""
+def doubled_segments_blocked(blocked, tables, a, b):  # type: ignore[no-untyped-def]
+    """Whether each segment (doubled endpoints ``a``, ``b`` int64 (N, 2), x then y) touches a blocked cell
+    or leaves the map, for compiled callers; ``tables``: :func:`segment_tables` of ``blocked``. (One loop
+    for all: a compiled helper per segment costs more than the check, for the arrays it is handed.)"""
+    h, w = blocked.shape
     n = a.shape[0]
     out = np.zeros(n, dtype=np.bool_)
+    boxes, start, walk_rows, walk_cols = tables
     room = _room(a, b)
     rows = np.empty(room, dtype=np.int64)
     cols = np.empty(room, dtype=np.int64)
     for i in range(n):
-        out[i] = segment_blocked(blocked, boxes, a[i, 0], a[i, 1], b[i, 0], b[i, 1], rows, cols)
+        x0, y0, x1, y1 = a[i, 0], a[i, 1], b[i, 0], b[i, 1]
+        if boxes.shape[0]:
+            # The walk's cells lie in the box of columns ceil((x_min - 1) / 2) .. floor((x_max + 1) / 2)
+            # and the rows alike (doubled coordinates); inside the map and free of blocked cells: clear.
+            c_lo, c_hi = -((1 - min(x0, x1)) // 2), (max(x0, x1) + 1) // 2
+            r_lo, r_hi = -((1 - min(y0, y1)) // 2), (max(y0, y1) + 1) // 2
+            if r_lo >= 0 and c_lo >= 0 and r_hi < h and c_hi < w:
+                inside = (
+                    boxes[r_hi + 1, c_hi + 1]
+                    - boxes[r_lo, c_hi + 1]
+                    - boxes[r_hi + 1, c_lo]
+                    + boxes[r_lo, c_lo]
+                )
+                if inside == 0:
+                    continue
+        dr, dc = (y1 - y0) // 2, (x1 - x0) // 2
+        if (x0 | y0 | x1 | y1) & 1 == 0 and abs(dr) <= _SHORT_SPAN and abs(dc) <= _SHORT_SPAN:
+            # centre to centre, short: its cells from the table
+            r0, c0 = y0 // 2, x0 // 2
+            t = (dr + _SHORT_SPAN) * (2 * _SHORT_SPAN + 1) + dc + _SHORT_SPAN
+            for u in range(start[t], start[t + 1]):
+                r, c = r0 + walk_rows[u], c0 + walk_cols[u]
+                if r < 0 or r >= h or c < 0 or c >= w or blocked[r, c]:
+                    out[i] = True
+                    break
+            continue
+        m = _walk(x0, y0, x1, y1, rows, cols)
+        for j in range(m):
+            r, c = rows[j], cols[j]
+            if r < 0 or r >= h or c < 0 or c >= w or blocked[r, c]:
+                out[i] = True
+                break
     return out
 
 
@@ -214,17 +251,28 @@ def segments_collide(blocked: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.
     """
     a, b = _endpoints(p0, p1)
     blocked = np.ascontiguousarray(blocked, dtype=bool)
-    return _collide(blocked, blocked_table(blocked, a.shape[0]), a, b)
+    return doubled_segments_blocked(blocked, segment_tables(blocked, a.shape[0]), a, b)
 
 
-def blocked_table(blocked: np.ndarray, n_segments: int) -> np.ndarray:
-    """The summed-area table int32 (H + 1, W + 1) of ``blocked`` bool (H, W, contiguous) that
-    :func:`segment_blocked` reads, where ``n_segments`` segments make it pay, else an empty one (walk
-    each): with many segments (a roadmap's k-NN edges) it clears in O(1) every segment whose cells' box
-    holds no blocked cell (all but 0.3–0.6 % of a skeleton's edges)."""
+def segment_tables(
+    blocked: np.ndarray, n_segments: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """What :func:`doubled_segments_blocked` reads besides ``blocked`` bool (H, W, contiguous): the
+    blocked cells' summed-area table int32 (H + 1, W + 1) where ``n_segments`` segments make it pay, else
+    an empty one (with many segments, a roadmap's k-NN edges, it clears in O(1) every segment whose cells'
+    box holds no blocked cell: all but 0.3–0.6 % of a skeleton's edges); and the cells of every short
+    segment between cell centres (up to ``_SHORT_SPAN`` rows and columns), read instead of walked."""
     if blocked.size and n_segments * _SEGMENTS_FOR_BOXES >= blocked.size:
-        return cv2.integral(blocked.view(np.uint8), sdepth=cv2.CV_32S)
-    return np.zeros((0, 0), dtype=np.int32)
+        boxes = cv2.integral(blocked.view(np.uint8), sdepth=cv2.CV_32S)
+    else:
+        boxes = np.zeros((0, 0), dtype=np.int32)
+    return (boxes, *_short_walk_table())
+
+
+@lru_cache(maxsize=1)
+def _short_walk_table() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    start, rows, cols = _short_walks(_SHORT_SPAN)
+    return start, rows, cols
 
 
 def first_free_segment(blocked: np.ndarray, start_xy: tuple[int, int], ends_xy: np.ndarray) -> int:

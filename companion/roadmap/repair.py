@@ -24,7 +24,7 @@ from companion.maps.arrays import unique_sorted
 from companion.maps.cell_search import root, union_by_size
 from companion.maps.gridpaths import spanning_links
 from companion.maps.regions import region_boxes
-from companion.roadmap.collision import blocked_table, room_for, segment_blocked
+from companion.roadmap.collision import doubled_segments_blocked, segment_tables
 from companion.roadmap.components import component_ids
 from companion.roadmap.nearby import nearest_others
 
@@ -34,6 +34,7 @@ _CANDIDATES_PER_VERTEX = 8
 # Grid bridges are first searched within this many cells of the components to be joined (doubled while a
 # component finds no other within it): a bridge is short next to the region it crosses.
 _BRIDGE_RADIUS_PX = 32
+_KRUSKAL_BATCH = 256  # straight-bridge candidates checked at a time (the sets still apart among them)
 _SPECK_BOX_CELLS = 64  # a free region whose box grown by one cell holds at most this many is a speck
 
 
@@ -87,7 +88,7 @@ def repair_roadmap(
     vertex_at[v_arr[:, 0], v_arr[:, 1]] = np.arange(len(v_arr))
     added: list[np.ndarray] = []  # grid-bridge cells that became vertices, in id order
     n_vertices = len(v_arr)
-    table = None  # the occupied cells' summed-area table for the straight bridges' checks, when it pays
+    tables = None  # what the straight bridges' collision checks read (collision.segment_tables)
     by_region = np.argsort(region_of, kind="stable")
     first = np.searchsorted(region_of[by_region], broken)
     last = np.searchsorted(region_of[by_region], broken, side="right")
@@ -102,9 +103,9 @@ def repair_roadmap(
         group = np.searchsorted(names, region_labels)
         region_rc = v_arr[idx]
         near, far = _bridge_candidates(region_rc, nearest_others(region_rc, _CANDIDATES_PER_VERTEX), group)
-        if table is None or table.size == 0:  # built once, at the first region with candidates enough
-            table = blocked_table(occupied, near.size)
-        merged = _kruskal_bridges(occupied, table, region_rc, near, far, group, parent, size)
+        if tables is None or tables[0].size == 0:  # the summed-area table: once, when it pays
+            tables = segment_tables(occupied, near.size)
+        merged = _kruskal_bridges(occupied, tables, region_rc, near, far, group, parent, size)
         new_edges.append(np.sort(np.stack([idx[near[merged]], idx[far[merged]]], axis=1), axis=1))
         report["straight_bridges"] += int(merged.sum())
         # What straight segments could not join: grid paths, in rounds of one multi-source pass over the
@@ -251,25 +252,28 @@ def _bridge_candidates(rc, nb, group):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True, nogil=True)
-def _kruskal_bridges(occupied, table, rc, near, far, group, parent, size):  # type: ignore[no-untyped-def]
+def _kruskal_bridges(occupied, tables, rc, near, far, group, parent, size):  # type: ignore[no-untyped-def]
     """Kruskal over the candidates (near, far) in order: each joins its two sets (union-find ``parent``,
     ``size`` over ``group``'s elements, in place) when they are still apart and its segment touches no
-    occupied cell (checked only then; ``table``: :func:`blocked_table`). Returns bool: which joined."""
-    longest = 0
-    for t in range(near.size):
-        p, q = near[t], far[t]
-        longest = max(longest, abs(rc[p, 0] - rc[q, 0]), abs(rc[p, 1] - rc[q, 1]))
-    rows = np.empty(room_for(2 * longest), dtype=np.int64)
-    cols = np.empty_like(rows)
+    occupied cell (``tables``: ``collision.segment_tables``). The segments are checked a batch at a time,
+    only those whose sets are apart when their batch comes. Returns bool: which joined."""
     merged = np.zeros(near.size, dtype=np.bool_)
-    for t in range(near.size):
-        p, q = near[t], far[t]
-        if root(parent, group[p]) == root(parent, group[q]):
-            continue
-        x0, y0, x1, y1 = 2 * rc[p, 1], 2 * rc[p, 0], 2 * rc[q, 1], 2 * rc[q, 0]
-        if segment_blocked(occupied, table, x0, y0, x1, y1, rows, cols):
-            continue
-        merged[t] = union_by_size(parent, size, group[p], group[q])
+    batch = np.empty(_KRUSKAL_BATCH, dtype=np.int64)
+    a = np.empty((_KRUSKAL_BATCH, 2), dtype=np.int64)
+    b = np.empty((_KRUSKAL_BATCH, 2), dtype=np.int64)
+    for t0 in range(0, near.size, _KRUSKAL_BATCH):
+        m = 0
+        for t in range(t0, min(t0 + _KRUSKAL_BATCH, near.size)):
+            p, q = near[t], far[t]
+            if root(parent, group[p]) != root(parent, group[q]):
+                batch[m] = t
+                a[m, 0], a[m, 1], b[m, 0], b[m, 1] = 2 * rc[p, 1], 2 * rc[p, 0], 2 * rc[q, 1], 2 * rc[q, 0]
+                m += 1
+        blocked = doubled_segments_blocked(occupied, tables, a[:m], b[:m])
+        for u in range(m):
+            t = batch[u]
+            if not blocked[u]:
+                merged[t] = union_by_size(parent, size, group[near[t]], group[far[t]])
     return merged
 
 

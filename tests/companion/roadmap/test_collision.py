@@ -97,3 +97,22 @@ def test_first_free_segment_is_the_first_that_walk_misses():
         assert first_free_segment(blocked, start, ends[:0]) == -1
     with pytest.raises(ValueError, match="integer"):
         first_free_segment(np.zeros((2, 2), bool), (0, 0), np.array([[0.5, 1.0]]))
+
+
+def test_short_segments_between_cell_centres_are_the_walk_s():
+    """Segments from cell centre to cell centre up to ``_SHORT_SPAN`` rows and columns long read their
+    cells from a table, longer ones are walked: both as the supercover walk, ends off the map included."""
+    rng = np.random.default_rng(21)
+    span = collision._SHORT_SPAN
+    h, w = 33, 27
+    blocked = rng.random((h, w)) < 0.08
+    n = 6000
+    p0 = np.stack([rng.integers(-2, w + 2, n), rng.integers(-2, h + 2, n)], axis=1)
+    p1 = p0 + rng.integers(-span - 3, span + 4, size=(n, 2))
+    ref = np.array([walk_collides(blocked, tuple(a), tuple(b)) for a, b in zip(p0, p1, strict=True)])
+    short = (np.abs(p1 - p0) <= span).all(axis=1)
+    assert 0.2 < ref[short].mean() < 0.9 and 0.1 < short.mean() < 0.9
+    np.testing.assert_array_equal(segments_collide(blocked, p0, p1), ref)
+    np.testing.assert_array_equal(
+        [segments_collide(blocked, a, b)[0] for a, b in zip(p0[:300], p1[:300], strict=True)], ref[:300]
+    )

@@ -9,7 +9,7 @@ import pytest
 
 from companion.maps.arrays import unique_sorted
 from companion.maps.maze import generate_maze
-from companion.roadmap.collision import blocked_table, segments_collide
+from companion.roadmap.collision import segment_tables, segments_collide
 from companion.roadmap.components import component_ids
 from companion.roadmap.graph import knn_edges
 from companion.roadmap.nearby import nearest_others
@@ -65,8 +65,8 @@ def test_straight_bridges_are_the_numpy_ones(name, free, cells, drop, k) -> None
     assert unique_sorted(pair_keys).size == pair_keys.size, f"{name}: a candidate twice"
     for with_table in (False, True):
         parent, size = np.arange(names.size), np.ones(names.size, dtype=np.int64)
-        table = blocked_table(occupied, 10**9) if with_table else np.zeros((0, 0), dtype=np.int32)
-        merged = _kruskal_bridges(occupied, table, rc, near, far, group, parent, size)
+        tables = segment_tables(occupied, 10**9 if with_table else 0)
+        merged = _kruskal_bridges(occupied, tables, rc, near, far, group, parent, size)
         got = np.sort(np.stack([near[merged], far[merged]], axis=1), axis=1)
         np.testing.assert_array_equal(got, want, err_msg=name)
         np.testing.assert_array_equal(
