@@ -11,7 +11,8 @@ from companion.maps.grid import OccupancyGrid
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.maps.resample import resample
 from companion.roadmap.graph import DEFAULT_K, Roadmap, knn_edges
-from companion.roadmap.repair import repair_roadmap
+from companion.roadmap.nearby import nearest_others
+from companion.roadmap.repair import REPAIR_CANDIDATES, repair_roadmap
 from companion.skeleton.base import Skeletonizer
 
 __all__ = ["build_roadmap", "roadmap_from_vertices"]
@@ -97,7 +98,10 @@ def roadmap_from_vertices(
     timings = dict(timings_ms or {})
     vertices_rc = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
     t = time.perf_counter()
-    edges = knn_edges(vertices_rc, grid.occupied, k)
+    # One neighbour search for the graph and repair's candidate bridges (the graph's k nearest are the
+    # first k of repair's).
+    neighbours = nearest_others(vertices_rc, max(k, REPAIR_CANDIDATES) if repair else k)
+    edges = knn_edges(vertices_rc, grid.occupied, k, neighbours)
     timings["graph"] = _lap(t)
     report: dict[str, int] = {}
     t = time.perf_counter()
@@ -105,7 +109,9 @@ def roadmap_from_vertices(
     timings["regions"] = _lap(t)
     if repair:
         t = time.perf_counter()
-        vertices_rc, edges, report = repair_roadmap(grid.free, regions[0], vertices_rc, edges)
+        vertices_rc, edges, report = repair_roadmap(
+            grid.free, regions[0], vertices_rc, edges, neighbours=neighbours
+        )
         timings["repair"] = _lap(t)
     return Roadmap(
         grid,

@@ -41,17 +41,20 @@ DEFAULT_K = 6
 _BRUTE_FORCE_MAX_VERTICES = 1024
 
 
-def knn_edges(vertices_rc: np.ndarray, occupied: np.ndarray, k: int) -> np.ndarray:
+def knn_edges(
+    vertices_rc: np.ndarray, occupied: np.ndarray, k: int, neighbours: np.ndarray | None = None
+) -> np.ndarray:
     """Join every vertex to its k nearest neighbours where the segment is collision-free.
 
-    Returns edges int64 (E, 2) with i < j.
+    ``neighbours``: the vertices' ``nearest_others`` for k or more, where the caller has them.
+    Returns edges int64 (E, 2) with i < j, sorted.
     """
     if k < 1:
         raise InputError(f"k must be at least 1, got {k}")
     n = vertices_rc.shape[0]
     if n < 2:
         return np.zeros((0, 2), dtype=np.int64)
-    lo, hi = knn_pairs(vertices_rc, k)
+    lo, hi = knn_pairs(vertices_rc, k, neighbours)
     pts = vertices_rc[:, ::-1]  # (x = col, y = row) for the collision kernel
     ok = ~segments_collide(occupied, pts[lo], pts[hi])
     return np.stack([lo[ok], hi[ok]], axis=1)

@@ -61,14 +61,14 @@ class VertexBuckets:
         if side_cells < 1:
             raise ValueError(f"side_cells must be >= 1, got {side_cells}")
         self.side_cells = int(side_cells)
-        self.origin = v.min(axis=0)
-        span = v.max(axis=0) - self.origin
-        self.shape = (int(span[0]) // self.side_cells + 1, int(span[1]) // self.side_cells + 1)
-        b = ((v - self.origin) // self.side_cells) @ np.array([self.shape[1], 1])
+        rows, cols, r0, c0, n_r, n_c = _relative_cells(v)
+        self.origin = np.array([r0, c0])
+        self.shape = ((n_r - 1) // self.side_cells + 1, (n_c - 1) // self.side_cells + 1)
+        b = rows // self.side_cells * self.shape[1] + cols // self.side_cells
         self.order = np.argsort(b, kind="stable").astype(np.int64)  # vertex indices by bucket
         self.start = np.searchsorted(b[self.order], np.arange(self.shape[0] * self.shape[1] + 1))
-        self.rows = np.ascontiguousarray(v[self.order, 0] - self.origin[0])  # relative to the origin
-        self.cols = np.ascontiguousarray(v[self.order, 1] - self.origin[1])
+        self.rows = rows[self.order]  # relative to the origin
+        self.cols = cols[self.order]
 
     def nearest(self, cell: tuple[int, int], k: int) -> np.ndarray:
         """The indices int64 of the ``k`` vertices nearest to ``cell`` (row, col), nearest first (ties: the
@@ -105,33 +105,31 @@ class VertexBuckets:
         )  # fmt: skip
 
 
-def nearest_others(vertices_rc: np.ndarray, k: int) -> np.ndarray:
+def nearest_others(vertices_rc: np.ndarray, k: int, which: np.ndarray | None = None) -> np.ndarray:
     """int64 (V, min(k, V - 1)): the ``k`` nearest other vertices of each vertex int (V, 2) (row, col),
     nearest first; among equally near ones the smaller index first (a duplicate of a vertex is its
-    nearest other vertex)."""
+    nearest other vertex). ``which`` int (M,): only those vertices' rows, (M, min(k, V - 1))."""
     v = np.ascontiguousarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
     n = v.shape[0]
     k = max(min(int(k), n - 1), 0)
-    if k == 0:
-        return np.zeros((n, 0), dtype=np.int64)
-    origin = v.min(axis=0)
-    n_r, n_c = (int(x) for x in v.max(axis=0) - origin + 1)
+    targets = np.arange(n) if which is None else np.asarray(which, dtype=np.int64).reshape(-1)
+    if k == 0 or targets.size == 0:
+        return np.zeros((targets.size, k), dtype=np.int64)
+    rows, cols, _, _, n_r, n_c = _relative_cells(v)
     out = np.empty((n, k), dtype=np.int64)
     if n_r * n_c <= _IMAGE_MAX_CELLS_PER_VERTEX * n:
-        rel = v - origin
-        rows, cols = np.ascontiguousarray(rel[:, 0]), np.ascontiguousarray(rel[:, 1])
         head, after = _index_image(rows, cols, n_r, n_c)
-        probe = np.arange(0, n, _IMAGE_PROBE_STEP)
+        probe = targets[::_IMAGE_PROBE_STEP]
         disc = _disc_offsets(_IMAGE_MAX_RING)
         settled = _scan_disc(head, after, rows, cols, n_c, *disc, probe, out)
         if settled.mean() >= _IMAGE_MIN_SETTLED:  # close together: the image settles (nearly) all
-            others = np.flatnonzero(np.arange(n) % _IMAGE_PROBE_STEP)  # the vertices the probe left
+            others = targets[np.arange(targets.size) % _IMAGE_PROBE_STEP != 0]  # the ones the probe left
             done = _scan_disc(head, after, rows, cols, n_c, *disc, others, out)
             rest = np.concatenate([probe[settled == 0], others[done == 0]])
             _scan_rings(head, after, rows, cols, n_c, max(n_r, n_c), rest, out)  # the few far ones
-            return out
-    _buckets_for(v, k).fill(np.arange(n), out)
-    return out
+            return out if which is None else out[targets]
+    _buckets_for(v, k).fill(targets, out)
+    return out if which is None else out[targets]
 
 
 def _buckets_for(v: np.ndarray, k: int) -> VertexBuckets:
@@ -139,25 +137,43 @@ def _buckets_for(v: np.ndarray, k: int) -> VertexBuckets:
     buckets that hold any vertex hold more than 2k on average (vertices along a few lines), but never
     more than 16 buckets a vertex."""
     n = v.shape[0]
-    origin = v.min(axis=0)
-    box = v.max(axis=0) - origin + 1
-    area = int(box[0]) * int(box[1])
-    side = int(np.clip(np.sqrt(k * area / n), 1, max(int(box[0]), int(box[1]))))
+    rows, cols, _, _, n_r, n_c = _relative_cells(v)
+    area = n_r * n_c
+    side = int(np.clip(np.sqrt(k * area / n), 1, max(n_r, n_c)))
     side_min = max(int(np.ceil(np.sqrt(area / (16 * n)))), 1)
-    rel = v - origin
     while side > side_min:
-        ids = (rel // side) @ np.array([int(box[1]) // side + 1, 1])
+        ids = rows // side * (n_c // side + 1) + cols // side
         if n <= 2 * k * unique_sorted(ids).size:
             break
         side = max(side // 2, side_min)
     return VertexBuckets(v, side)
 
 
-def knn_pairs(vertices_rc: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+def knn_pairs(
+    vertices_rc: np.ndarray, k: int, neighbours: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """The k-NN graph's vertex pairs (lo, hi), int64, lo < hi, sorted by (lo, hi), each pair once: two
-    vertices are joined when either is among the other's ``k`` nearest (:func:`nearest_others`)."""
-    nbr = nearest_others(vertices_rc, k)
-    return _undirected_pairs(nbr)
+    vertices are joined when either is among the other's ``k`` nearest (:func:`nearest_others`).
+    ``neighbours``: the vertices' :func:`nearest_others` for k or more, where the caller has them (their
+    first k columns are the k nearest)."""
+    nbr = nearest_others(vertices_rc, k) if neighbours is None else neighbours[:, : max(int(k), 0)]
+    return _undirected_pairs(np.ascontiguousarray(nbr, dtype=np.int64))
+
+
+@numba.njit(cache=True, nogil=True)
+def _relative_cells(v):  # type: ignore[no-untyped-def]
+    """Cells int64 (V >= 1, 2) relative to their box: (rows, cols int64 (V,), the box's first row and
+    column, its rows and columns). One pass (numpy's reductions over a two-column axis are ~20× slower)."""
+    n = v.shape[0]
+    r0, c0, r1, c1 = v[0, 0], v[0, 1], v[0, 0], v[0, 1]
+    for i in range(1, n):
+        r0, r1 = min(r0, v[i, 0]), max(r1, v[i, 0])
+        c0, c1 = min(c0, v[i, 1]), max(c1, v[i, 1])
+    rows = np.empty(n, dtype=np.int64)
+    cols = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        rows[i], cols[i] = v[i, 0] - r0, v[i, 1] - c0
+    return rows, cols, r0, c0, r1 - r0 + 1, c1 - c0 + 1
 
 
 @numba.njit(cache=True, nogil=True)

@@ -2,7 +2,9 @@
 
 Wherever a free region holds more than one roadmap component, the components are joined: first by the
 shortest collision-free straight bridges between their vertices (Kruskal over candidate pairs, each vertex
-with its nearest others, :func:`companion.roadmap.nearby.nearest_others`; shortest first), then, for
+with its nearest others in its region, :func:`companion.roadmap.nearby.nearest_others`, taken from the
+k-NN graph's own search where they all lie in the region; shortest first, a segment checked only while
+its two sets are apart), then, for
 components that no straight segment can join, by grid paths whose cells become vertices: first the
 one-cell corner bridges (two vertices diagonal to each other whose segment grazes an occupied cell's
 corner, joined through the free cell beside both, as a skeleton in a two-cell corridor or beside a speck
@@ -28,9 +30,9 @@ from companion.roadmap.collision import doubled_segments_blocked, segment_tables
 from companion.roadmap.components import component_ids
 from companion.roadmap.nearby import nearest_others
 
-__all__ = ["repair_roadmap"]
+__all__ = ["REPAIR_CANDIDATES", "repair_roadmap"]
 
-_CANDIDATES_PER_VERTEX = 8
+REPAIR_CANDIDATES = 8  # candidate straight bridges: each vertex to this many nearest of its region
 # Grid bridges are first searched within this many cells of the components to be joined (doubled while a
 # component finds no other within it): a bridge is short next to the region it crosses.
 _BRIDGE_RADIUS_PX = 32
@@ -39,7 +41,12 @@ _SPECK_BOX_CELLS = 64  # a free region whose box grown by one cell holds at most
 
 
 def repair_roadmap(
-    free: np.ndarray, labels: np.ndarray, vertices_rc: np.ndarray, edges: np.ndarray
+    free: np.ndarray,
+    labels: np.ndarray,
+    vertices_rc: np.ndarray,
+    edges: np.ndarray,
+    *,
+    neighbours: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, dict[str, int]]:
     """Join the roadmap's components within each free region.
 
@@ -50,6 +57,10 @@ def repair_roadmap(
         4-connected free-region labels, 0 = not free.
     vertices_rc : int (V, 2)
     edges : int (E, 2)
+    neighbours : int (V, >= REPAIR_CANDIDATES), optional
+        The vertices' ``nearest_others`` over the whole map, where the caller has them (the k-NN graph's
+        search): a vertex whose nearest all lie in its region has them as its region's nearest, so only
+        the others are searched again.
 
     Returns
     -------
@@ -92,6 +103,14 @@ def repair_roadmap(
     by_region = np.argsort(region_of, kind="stable")
     first = np.searchsorted(region_of[by_region], broken)
     last = np.searchsorted(region_of[by_region], broken, side="right")
+    rank = None  # each vertex's position among its region's vertices, for the map-wide neighbours
+    if neighbours is not None:
+        ordered = region_of[by_region]
+        starts = np.maximum.accumulate(
+            np.where(np.r_[True, ordered[1:] != ordered[:-1]], np.arange(ordered.size), 0)
+        )
+        rank = np.empty(len(v_arr), dtype=np.int64)
+        rank[by_region] = np.arange(ordered.size) - starts
     for region, i0, i1 in zip(broken.tolist(), first.tolist(), last.tolist(), strict=True):
         idx = by_region[i0:i1]
         # Candidate straight bridges: each vertex to its nearest vertices of the region in other components,
@@ -102,7 +121,8 @@ def repair_roadmap(
         parent, size = np.arange(names.size), np.ones(names.size, dtype=np.int64)
         group = np.searchsorted(names, region_labels)
         region_rc = v_arr[idx]
-        near, far = _bridge_candidates(region_rc, nearest_others(region_rc, _CANDIDATES_PER_VERTEX), group)
+        nb = _region_neighbours(region_rc, idx, region_of, neighbours, rank)
+        near, far = _bridge_candidates(region_rc, nb, group)
         if tables is None or tables[0].size == 0:  # the summed-area table: once, when it pays
             tables = segment_tables(occupied, near.size)
         merged = _kruskal_bridges(occupied, tables, region_rc, near, far, group, parent, size)
@@ -204,6 +224,53 @@ def _insert_rows(rows, at, more):  # type: ignore[no-untyped-def]
             out[o] = rows[i]
             i += 1
     return out
+
+
+def _region_neighbours(
+    region_rc: np.ndarray,
+    idx: np.ndarray,
+    region_of: np.ndarray,
+    neighbours: np.ndarray | None,
+    rank: np.ndarray | None,
+) -> np.ndarray:
+    """Each of one region's vertices (ids ``idx``, ascending; cells ``region_rc``) with its
+    ``REPAIR_CANDIDATES`` nearest others in the region, as positions in ``idx`` (nearest first, ties to the
+    smaller id): from the map-wide ``neighbours`` (``rank``: each vertex's position in its region) where
+    all of a vertex's lie in its region (the same list: the region's vertices are among the map's, and
+    ids keep their order), else searched."""
+    k = min(REPAIR_CANDIDATES, idx.size - 1)
+    if (
+        neighbours is None
+        or rank is None
+        or k < REPAIR_CANDIDATES
+        or neighbours.shape[1] < k
+        or idx[-1] >= len(neighbours)  # a vertex repair seeded (alone in its region: not here in practice)
+    ):
+        return nearest_others(region_rc, REPAIR_CANDIDATES)
+    out, redo = _neighbours_within(neighbours, idx, k, region_of, rank)
+    if redo.size:
+        out[redo] = nearest_others(region_rc, k, which=redo)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _neighbours_within(neighbours, idx, k, region_of, rank):  # type: ignore[no-untyped-def]
+    """(the first ``k`` of each of ``idx``'s ``neighbours`` as positions in their region (``rank``),
+    int64 (N, k); the positions whose k do not all lie in their region, whose rows are left unset)."""
+    n = idx.size
+    out = np.empty((n, k), dtype=np.int64)
+    redo = np.empty(n, dtype=np.int64)
+    m = 0
+    for p in range(n):
+        region = region_of[idx[p]]
+        for j in range(k):
+            q = neighbours[idx[p], j]
+            if region_of[q] != region:
+                redo[m] = p
+                m += 1
+                break
+            out[p, j] = rank[q]
+    return out, redo[:m]
 
 
 @numba.njit(cache=True, nogil=True)

@@ -9,11 +9,19 @@ import pytest
 
 from companion.maps.arrays import unique_sorted
 from companion.maps.maze import generate_maze
+from companion.maps.regions import PATH_CONNECTIVITY, free_regions
 from companion.roadmap.collision import segment_tables, segments_collide
 from companion.roadmap.components import component_ids
 from companion.roadmap.graph import knn_edges
 from companion.roadmap.nearby import nearest_others
-from companion.roadmap.repair import _bridge_candidates, _kruskal_bridges, _merge_pairs, _with_edges
+from companion.roadmap.repair import (
+    REPAIR_CANDIDATES,
+    _bridge_candidates,
+    _kruskal_bridges,
+    _merge_pairs,
+    _with_edges,
+    repair_roadmap,
+)
 from companion.skeleton.classic import zhang_suen
 
 
@@ -95,3 +103,41 @@ def test_with_edges_is_the_sorted_distinct_union() -> None:
         np.testing.assert_array_equal(got, want)
     empty = np.zeros((0, 2), dtype=np.int64)
     np.testing.assert_array_equal(_with_edges(empty, np.array([[2, 3], [1, 4], [2, 3]]), 5), [[1, 4], [2, 3]])
+
+
+def test_map_wide_neighbours_give_the_same_repair() -> None:
+    """Repair handed the k-NN graph's neighbour lists (as the build does) joins as it does alone: on
+    mazes, random grids with free pockets (vertices whose nearest lie across a wall in another region),
+    sparse vertices, free regions without a vertex (seeded), lists wider than repair's."""
+    rng = np.random.default_rng(8)
+    cases = seeded = across = 0
+    for name, free, cells, drop, _ in _cases():
+        labels, _ = free_regions(free, connectivity=PATH_CONNECTIVITY)
+        for keep in (1.0 - drop, 0.15):
+            rc = cells[rng.random(len(cells)) < keep].astype(np.int64)
+            rc = rc[free[rc[:, 0], rc[:, 1]]]
+            for width in (REPAIR_CANDIDATES, REPAIR_CANDIDATES + 3):
+                nb = nearest_others(rc, width)
+                e = knn_edges(rc, ~free, 6, nb)
+                np.testing.assert_array_equal(e, knn_edges(rc, ~free, 6), err_msg=name)
+                alone = repair_roadmap(free, labels, rc, e)
+                shared = repair_roadmap(free, labels, rc, e, neighbours=nb)
+                for a, b in zip(alone, shared, strict=True):
+                    if isinstance(a, dict):
+                        assert a == b, name
+                    else:
+                        np.testing.assert_array_equal(a, b, err_msg=name)
+                cases += alone[2]["straight_bridges"] > 0
+                seeded += alone[2]["seeded_regions"] > 0
+                region = labels[rc[:, 0], rc[:, 1]]
+                across += bool((region[nb[:, :REPAIR_CANDIDATES]] != region[:, None]).any())
+    assert cases >= 10 and seeded >= 2 and across >= 4, (cases, seeded, across)
+
+
+def test_nearest_others_of_some_vertices_are_their_rows() -> None:
+    rng = np.random.default_rng(9)
+    for n, spread in ((2000, 60), (500, 3000), (40, 5)):
+        v = rng.integers(0, spread, (n, 2))
+        which = np.sort(rng.choice(n, n // 7, replace=False))
+        for k in (1, 8):
+            np.testing.assert_array_equal(nearest_others(v, k, which=which), nearest_others(v, k)[which])
