@@ -25,6 +25,7 @@ import numba
 import numpy as np
 
 __all__ = [
+    "cell_segments_collide",
     "first_free_segment",
     "doubled_segments_blocked",
     "segment_tables",
@@ -252,6 +253,28 @@ def segments_collide(blocked: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.
     a, b = _endpoints(p0, p1)
     blocked = np.ascontiguousarray(blocked, dtype=bool)
     return doubled_segments_blocked(blocked, segment_tables(blocked, a.shape[0]), a, b)
+
+
+def cell_segments_collide(
+    blocked: np.ndarray, cells_rc: np.ndarray, a: np.ndarray, b: np.ndarray
+) -> np.ndarray:
+    """:func:`segments_collide` of the segments between the centres of cells ``cells_rc`` int (V, 2) (row,
+    col) ``a[i]`` and ``b[i]`` (int indices (N,)), without the endpoint arrays: bool (N,)."""
+    blocked = np.ascontiguousarray(blocked, dtype=bool)
+    cells = np.ascontiguousarray(cells_rc, dtype=np.int64).reshape(-1, 2)
+    p0, p1 = _doubled_cell_ends(cells, np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64))
+    return doubled_segments_blocked(blocked, segment_tables(blocked, p0.shape[0]), p0, p1)
+
+
+@numba.njit(cache=True, nogil=True)
+def _doubled_cell_ends(cells, a, b):  # type: ignore[no-untyped-def]
+    """The doubled (x, y) endpoints int64 (N, 2) of the segments from cell ``a[i]`` to cell ``b[i]``."""
+    p0 = np.empty((a.size, 2), dtype=np.int64)
+    p1 = np.empty((a.size, 2), dtype=np.int64)
+    for i in range(a.size):
+        p0[i, 0], p0[i, 1] = 2 * cells[a[i], 1], 2 * cells[a[i], 0]
+        p1[i, 0], p1[i, 1] = 2 * cells[b[i], 1], 2 * cells[b[i], 0]
+    return p0, p1
 
 
 def segment_tables(

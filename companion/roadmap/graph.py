@@ -24,7 +24,7 @@ from companion.errors import InputError, MapFormatError, NoPathError
 from companion.maps.grid import OccupancyGrid
 from companion.maps.gridpaths import nearest_path
 from companion.maps.regions import PATH_CONNECTIVITY, free_regions
-from companion.roadmap.collision import first_free_segment, segments_collide
+from companion.roadmap.collision import cell_segments_collide, first_free_segment
 from companion.roadmap.components import component_ids
 from companion.roadmap.costs import edge_clearance_px
 from companion.roadmap.nearby import VertexBuckets, knn_pairs
@@ -55,8 +55,7 @@ def knn_edges(
     if n < 2:
         return np.zeros((0, 2), dtype=np.int64)
     lo, hi = knn_pairs(vertices_rc, k, neighbours)
-    pts = vertices_rc[:, ::-1]  # (x = col, y = row) for the collision kernel
-    ok = ~segments_collide(occupied, pts[lo], pts[hi])
+    ok = ~cell_segments_collide(occupied, vertices_rc, lo, hi)
     return np.stack([lo[ok], hi[ok]], axis=1)
 
 

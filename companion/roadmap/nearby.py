@@ -36,6 +36,9 @@ _IMAGE_MAX_CELLS_PER_VERTEX = 1024
 # few that remain then scan on until settled.
 _IMAGE_MIN_SETTLED = 15 / 16
 _IMAGE_PROBE_STEP = 16
+# The vertices the disc leaves scan square rings of cells outward when there are at most this many, else
+# they search buckets (a far vertex's rings visit thousands of empty cells).
+_RINGS_MAX_VERTICES = 256
 
 
 @lru_cache(maxsize=4)
@@ -64,9 +67,8 @@ class VertexBuckets:
         rows, cols, r0, c0, n_r, n_c = _relative_cells(v)
         self.origin = np.array([r0, c0])
         self.shape = ((n_r - 1) // self.side_cells + 1, (n_c - 1) // self.side_cells + 1)
-        b = rows // self.side_cells * self.shape[1] + cols // self.side_cells
-        self.order = np.argsort(b, kind="stable").astype(np.int64)  # vertex indices by bucket
-        self.start = np.searchsorted(b[self.order], np.arange(self.shape[0] * self.shape[1] + 1))
+        # vertex indices by bucket (by index within one), and where each bucket's start
+        self.order, self.start = _by_bucket(rows, cols, self.side_cells, self.shape[0], self.shape[1])
         self.rows = rows[self.order]  # relative to the origin
         self.cols = cols[self.order]
 
@@ -125,8 +127,11 @@ def nearest_others(vertices_rc: np.ndarray, k: int, which: np.ndarray | None = N
         if settled.mean() >= _IMAGE_MIN_SETTLED:  # close together: the image settles (nearly) all
             others = targets[np.arange(targets.size) % _IMAGE_PROBE_STEP != 0]  # the ones the probe left
             done = _scan_disc(head, after, rows, cols, n_c, *disc, others, out)
-            rest = np.concatenate([probe[settled == 0], others[done == 0]])
-            _scan_rings(head, after, rows, cols, n_c, max(n_r, n_c), rest, out)  # the few far ones
+            rest = np.concatenate([probe[settled == 0], others[done == 0]])  # the few far ones
+            if rest.size > _RINGS_MAX_VERTICES:  # many (specks of noise): buckets skip the empty cells
+                _buckets_for(v, k).fill(rest, out)
+            else:
+                _scan_rings(head, after, rows, cols, n_c, max(n_r, n_c), rest, out)
             return out if which is None else out[targets]
     _buckets_for(v, k).fill(targets, out)
     return out if which is None else out[targets]
@@ -158,6 +163,25 @@ def knn_pairs(
     first k columns are the k nearest)."""
     nbr = nearest_others(vertices_rc, k) if neighbours is None else neighbours[:, : max(int(k), 0)]
     return _undirected_pairs(np.ascontiguousarray(nbr, dtype=np.int64))
+
+
+@numba.njit(cache=True, nogil=True)
+def _by_bucket(rows, cols, side, n_br, n_bc):  # type: ignore[no-untyped-def]
+    """A counting sort of the vertices by bucket (row-major, ``side`` cells a side): (vertex indices
+    int64 (V,), bucket by bucket, by index within one; each bucket's start in them int64 (B + 1,))."""
+    start = np.zeros(n_br * n_bc + 1, dtype=np.int64)
+    bucket = np.empty(rows.size, dtype=np.int64)
+    for i in range(rows.size):
+        bucket[i] = rows[i] // side * n_bc + cols[i] // side
+        start[bucket[i] + 1] += 1
+    for b in range(n_br * n_bc):
+        start[b + 1] += start[b]
+    fill = start[:-1].copy()
+    order = np.empty(rows.size, dtype=np.int64)
+    for i in range(rows.size):
+        order[fill[bucket[i]]] = i
+        fill[bucket[i]] += 1
+    return order, start
 
 
 @numba.njit(cache=True, nogil=True)

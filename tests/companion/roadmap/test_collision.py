@@ -116,3 +116,13 @@ def test_short_segments_between_cell_centres_are_the_walk_s():
     np.testing.assert_array_equal(
         [segments_collide(blocked, a, b)[0] for a, b in zip(p0[:300], p1[:300], strict=True)], ref[:300]
     )
+
+
+def test_cell_segments_are_segments_between_cell_centres():
+    rng = np.random.default_rng(4)
+    blocked = rng.random((40, 50)) < 0.1
+    cells = np.stack([rng.integers(-2, 42, 400), rng.integers(-2, 52, 400)], axis=1)
+    a, b = rng.integers(0, 400, 3000), rng.integers(0, 400, 3000)
+    want = segments_collide(blocked, cells[a][:, ::-1], cells[b][:, ::-1])
+    assert 0.2 < want.mean() < 0.95
+    np.testing.assert_array_equal(collision.cell_segments_collide(blocked, cells, a, b), want)

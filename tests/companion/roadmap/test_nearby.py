@@ -61,7 +61,15 @@ def _vertex_sets(rng: np.random.Generator):  # type: ignore[no-untyped-def]
 
 
 @pytest.mark.parametrize(
-    "path", ["auto", "image", "a wide disc", "buckets", "a disc of radius 1, then rings for the far ones"]
+    "path",
+    [
+        "auto",
+        "image",
+        "a wide disc",
+        "buckets",
+        "a disc of radius 1, then rings for the far ones",
+        "a disc of radius 1, then buckets for the far ones",
+    ],
 )
 def test_nearest_others_is_brute_force_with_ties_to_the_smaller_index(
     path: str, monkeypatch: pytest.MonkeyPatch
@@ -73,8 +81,9 @@ def test_nearest_others_is_brute_force_with_ties_to_the_smaller_index(
         monkeypatch.setattr(nearby, "_IMAGE_MAX_RING", 60)
     elif path == "buckets":  # no image at all
         monkeypatch.setattr(nearby, "_IMAGE_MAX_CELLS_PER_VERTEX", 0)
-    elif path.startswith("a disc of radius 1"):  # many go on to the rings
+    elif path.startswith("a disc of radius 1"):  # many go on to the rings or the buckets
         monkeypatch.setattr(nearby, "_IMAGE_MAX_RING", 1)
+        monkeypatch.setattr(nearby, "_RINGS_MAX_VERTICES", 10**9 if "rings" in path else 0)
     rng = np.random.default_rng(11)
     for v in _vertex_sets(rng):
         k = int(rng.integers(1, 12))
