@@ -116,10 +116,9 @@ def repair_roadmap(
         # Candidate straight bridges: each vertex to its nearest vertices of the region in other components,
         # shortest first; Kruskal over the components takes those whose segment is free: a union-find over
         # the region's component labels (``names``), a set's root the larger (ties: the smaller label).
-        region_labels = comp[idx]
-        names = unique_sorted(region_labels)
+        names = unique_sorted(comp[idx])
         parent, size = np.arange(names.size), np.ones(names.size, dtype=np.int64)
-        group = np.searchsorted(names, region_labels)
+        group = _positions(names, comp[idx])  # each vertex's union-find element (its label's place)
         region_rc = v_arr[idx]
         nb = _region_neighbours(region_rc, idx, region_of, neighbours, rank)
         near, far = _bridge_candidates(region_rc, nb, group)
@@ -131,7 +130,7 @@ def repair_roadmap(
         # What straight segments could not join: grid paths, in rounds of one multi-source pass over the
         # region each (every component's cheapest link to another, Borůvka's rounds; a later round also
         # starts from the cells of the earlier rounds' bridges).
-        roots = _roots(parent, names, region_labels)
+        roots = _roots(parent, names, group)
         if np.all(roots == roots[0]):
             continue
         # Corner bridges: two vertices diagonal to each other whose segment grazes an occupied cell at
@@ -146,10 +145,10 @@ def repair_roadmap(
             added.append(corner_cells)
             new_edges.append(corner_edges)
             region_rc = np.concatenate([region_rc, corner_cells])
-            region_labels = np.concatenate([region_labels, corner_label])
+            group = np.concatenate([group, np.searchsorted(names, corner_label)])
             report["grid_bridges"] += corner_cells.shape[0]
             report["grid_bridge_vertices"] += corner_cells.shape[0]
-            roots = _roots(parent, names, region_labels)
+            roots = _roots(parent, names, group)
             if np.all(roots == roots[0]):
                 continue
         rs, r_stop, cs, c_stop = boxes[region].tolist()
@@ -182,12 +181,12 @@ def repair_roadmap(
                 vertex_label = np.concatenate([vertex_label, new_label])
                 added.append(np.stack([rows[fresh], cols[fresh]], axis=1))
                 local = np.concatenate([local, np.stack([rows[fresh] - rs, cols[fresh] - cs], axis=1)])
-                region_labels = np.concatenate([region_labels, new_label])
+                group = np.concatenate([group, np.searchsorted(names, new_label)])
                 within = link_of[:-1] == link_of[1:]  # consecutive cells of one link
                 new_edges.append(np.sort(np.stack([ids[:-1][within], ids[1:][within]], axis=1), axis=1))
                 report["grid_bridges"] += n_links
                 report["grid_bridge_vertices"] += int(fresh.size)
-            roots = _roots(parent, names, region_labels)
+            roots = _roots(parent, names, group)
             after = unique_sorted(roots).size
             if after == 1 or (whole and after == before):
                 break
@@ -218,10 +217,12 @@ def _insert_rows(rows, at, more):  # type: ignore[no-untyped-def]
     i = j = 0
     for o in range(out.shape[0]):
         if j < at.size and at[j] == i:
-            out[o] = more[j]
+            for c in range(out.shape[1]):
+                out[o, c] = more[j, c]
             j += 1
         else:
-            out[o] = rows[i]
+            for c in range(out.shape[1]):
+                out[o, c] = rows[i, c]
             i += 1
     return out
 
@@ -406,10 +407,18 @@ def _root_of_each(parent):  # type: ignore[no-untyped-def]
     return out
 
 
-def _roots(parent: np.ndarray, names: np.ndarray, labels: np.ndarray) -> np.ndarray:
-    """The joined set (as a component label, its root's) of each of ``labels``, int (N,); ``names``
-    sorted unique, the union-find's elements."""
-    return names[_root_of_each(parent)][np.searchsorted(names, labels)]
+def _positions(names: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """``np.searchsorted(names, labels)`` for ``labels`` all among ``names`` (sorted unique, >= 0), by a
+    table (the labels are vertex ids: the table is no larger than the roadmap)."""
+    table = np.empty(int(names[-1]) + 1, dtype=np.int64)
+    table[names] = np.arange(names.size)
+    return table[labels]
+
+
+def _roots(parent: np.ndarray, names: np.ndarray, group: np.ndarray) -> np.ndarray:
+    """The joined set (as a component label, its root's) of each of the union-find elements ``group``
+    int (N,) (places in ``names``, the sorted unique component labels), int (N,)."""
+    return names[_root_of_each(parent)][group]
 
 
 def _bridge_domain(
