@@ -13,7 +13,8 @@ Prints Markdown tables of medians with ratios to peers measured in the same run:
   network's range: Zhang-Suen there, the network only around what is in range), and on a 1024² map tiled
   from 16 × 16 paper-style dungeons (the network's own regime);
 * the fragment join (``join_fragments``) against the network's forward pass on a 1024² map tiled from
-  16 × 16 paper-style 64² dungeons;
+  16 × 16 paper-style 64² dungeons, labelling the free regions itself and given them (as the runtime
+  skeleton calls it, with the regions its validity check labelled);
 * grid A* (``grid_astar``) against pyastar2d (C++) and the pure-Python A* this project used before, on
   dungeons of 64², 256² and 1024².
 
@@ -167,8 +168,15 @@ def bench_join(repeats: int, seed: int, threads: int) -> dict[str, float]:
     free = grid.free
     prob = sk.probability(free)
     skel = (prob >= sk.threshold) & free
+    # The runtime skeleton hands the join the free regions its validity check labelled (OpenCV, 8-connected).
+    n, labels = cv2.connectedComponents(np.ascontiguousarray(free).view(np.uint8), connectivity=8)
     fns = {"network forward (1024²)": partial(sk.probability, free)}
-    fns["join_fragments (1024²)"] = partial(join_fragments, skel, prob, free)
+    fns["join_fragments (1024²), labelling the free regions itself"] = partial(
+        join_fragments, skel, prob, free
+    )
+    fns["join_fragments (1024²), given them (as the runtime skeleton calls it)"] = partial(
+        join_fragments, skel, prob, free, regions=(labels, n - 1)
+    )
     times: dict[str, list[float]] = {name: [] for name in fns}
     for fn in fns.values():
         fn()  # warm-up

@@ -10,7 +10,9 @@ Timing: every method is called once per round, the methods interleaved, so that 
 on a shared machine hits all of them alike; each cell is the median over rounds and maps, in milliseconds.
 Each thread count is one row per size: onnxruntime's intra-op threads and OpenCV's threads both set to it
 (scikit-image is single-threaded). "network" is the SkelUnet graph alone (padding, input planes, graph run,
-crop); "join" is ``join_fragments`` on the network's probabilities; "skeleton" is the whole runtime
+crop); "join" is ``join_fragments`` on the network's probabilities, given the free regions as the
+runtime skeleton's validity check labels them (their labelling, one OpenCV pass, counts in "skeleton"
+only: ~2 ms at 1024²; ``bench_scale.py`` times the join both ways); "skeleton" is the whole runtime
 skeletonizer (network + validity check + threshold + join). Ratio columns divide a peer's time by
 SkelUnet's (> 1: SkelUnet is faster). F1 is the runtime skeleton's against scikit-image's on those maps.
 ``--model PATH`` (repeatable) adds candidate graphs: their network time, its ratio to the default's, and
@@ -104,6 +106,9 @@ def main(argv: list[str] | None = None) -> int:
                 obstacle = m[None]
                 prob = skel.runner.probability_batch(obstacle)[0]
                 raw = (prob >= DEFAULT_THRESHOLD) & free
+                # The free regions, as the runtime skeleton's validity check labels them and hands the join.
+                n_regions, labels = cv2.connectedComponents(free.view(np.uint8), connectivity=8)
+                regions = (labels, n_regions - 1)
                 fns: dict[str, Callable[[], object]] = {
                     "skimage": lambda f=free: skeletonize(f, method="zhang"),
                     # OpenCV treats the image border as part of the shape: pad with obstacle as skimage does.
@@ -112,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
                         thinningType=cv2.ximgproc.THINNING_ZHANGSUEN,
                     ),
                     "network": lambda o=obstacle, s=skel: s.runner.probability_batch(o),
-                    "join": lambda r=raw, p=prob, f=free: join_fragments(r, p, f),
+                    "join": lambda r=raw, p=prob, f=free, g=regions: join_fragments(r, p, f, regions=g),
                     "skeleton": lambda f=free, s=skel: s.skeletonize(f),
                 }
                 for name, runner in cands.items():
