@@ -110,28 +110,6 @@ def _room(a, b):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True, nogil=True)
-def _short_walks(span):  # type: ignore[no-untyped-def]
-    """The cells (row, col offsets) each segment from a cell centre to another at most ``span`` rows and
-    columns away touches, by offset ((dr + span) · (2 span + 1) + dc + span): CSR (start, rows, cols)."""
-    side = 2 * span + 1
-    room = room_for(2 * span)
-    rows = np.empty(room, dtype=np.int64)
-    cols = np.empty(room, dtype=np.int64)
-    start = np.zeros(side * side + 1, dtype=np.int64)
-    out_r = np.empty(side * side * room, dtype=np.int64)
-    out_c = np.empty(side * side * room, dtype=np.int64)
-    at = 0
-    for dr in range(-span, span + 1):
-        for dc in range(-span, span + 1):
-            m = _walk(0, 0, 2 * dc, 2 * dr, rows, cols)
-            out_r[at : at + m] = rows[:m]
-            out_c[at : at + m] = cols[:m]
-            at += m
-            start[(dr + span) * side + dc + span + 1] = at
-    return start, out_r[:at].copy(), out_c[:at].copy()
-
-
-@numba.njit(cache=True, nogil=True)
 def doubled_segments_blocked(blocked, tables, a, b):  # type: ignore[no-untyped-def]
     """Whether each segment (doubled endpoints ``a``, ``b`` int64 (N, 2), x then y) touches a blocked cell
     or leaves the map, for compiled callers; ``tables``: :func:`segment_tables` of ``blocked``. (One loop
@@ -294,8 +272,29 @@ def segment_tables(
 
 @lru_cache(maxsize=1)
 def _short_walk_table() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    start, rows, cols = _short_walks(_SHORT_SPAN)
-    return start, rows, cols
+    """The cells (row, col offsets) each segment from a cell centre to another at most ``_SHORT_SPAN`` rows
+    and columns away touches, by offset ((dr + span) · (2 span + 1) + dc + span): CSR (start, rows,
+    cols), int64. Exact in integers: a cell's closed square [c − ½, c + ½] × [r − ½, r + ½] is touched
+    when it meets the segment's box and its corners do not all lie strictly on one side of the segment's
+    line (in numpy, not compiled: the table is made once per process, and a kernel would cost a second
+    of compilation)."""
+    span = _SHORT_SPAN
+    side = 2 * span + 1
+    d = np.arange(-span, span + 1)
+    dr, dc = (x.reshape(-1, 1) for x in np.meshgrid(d, d, indexing="ij"))  # the offsets, (side², 1)
+    r, c = (x.reshape(1, -1) for x in np.meshgrid(d, d, indexing="ij"))  # the candidate cells, (1, side²)
+    box = (
+        (2 * r - 1 <= 2 * np.maximum(dr, 0))
+        & (2 * r + 1 >= 2 * np.minimum(dr, 0))
+        & (2 * c - 1 <= 2 * np.maximum(dc, 0))
+        & (2 * c + 1 >= 2 * np.minimum(dc, 0))
+    )
+    # Twice the cross product of the segment (dc, dr) with each corner (2c ± 1, 2r ± 1) / 2.
+    cross = np.stack([dc * (2 * r + sy) - dr * (2 * c + sx) for sx in (-1, 1) for sy in (-1, 1)], axis=0)
+    touched = box & (cross.min(axis=0) <= 0) & (cross.max(axis=0) >= 0)
+    offset, cell = np.nonzero(touched)  # by offset, in the candidates' order
+    start = np.searchsorted(offset, np.arange(side * side + 1))
+    return start.astype(np.int64), r[0, cell].astype(np.int64), c[0, cell].astype(np.int64)
 
 
 def first_free_segment(blocked: np.ndarray, start_xy: tuple[int, int], ends_xy: np.ndarray) -> int:

@@ -30,7 +30,7 @@ __all__ = ["BUCKET_CELLS", "VertexBuckets", "nearest_others", "knn_pairs"]
 BUCKET_CELLS = 16
 # nearest_others visits the cells nearer than this radius + 1 around each vertex in an index image (when
 # the image has at most this many cells a vertex), else it searches buckets.
-_IMAGE_MAX_RING = 6
+_IMAGE_MAX_RING = 9
 _IMAGE_MAX_CELLS_PER_VERTEX = 1024
 # The image is used when the rings settle at least this share of every _IMAGE_PROBE_STEP-th vertex; the
 # few that remain then scan on until settled.
@@ -121,16 +121,20 @@ def nearest_others(vertices_rc: np.ndarray, k: int, which: np.ndarray | None = N
     out = np.empty((n, k), dtype=np.int64)
     if n_r * n_c <= _IMAGE_MAX_CELLS_PER_VERTEX * n:
         head, after = _index_image(rows, cols, n_r, n_c)
-        probe = targets[::_IMAGE_PROBE_STEP]
         disc = _disc_offsets(_IMAGE_MAX_RING)
-        settled = _scan_disc(head, after, rows, cols, n_c, *disc, probe, out)
-        if settled.mean() >= _IMAGE_MIN_SETTLED:  # close together: the image settles (nearly) all
-            others = targets[np.arange(targets.size) % _IMAGE_PROBE_STEP != 0]  # the ones the probe left
-            done = _scan_disc(head, after, rows, cols, n_c, *disc, others, out)
-            rest = np.concatenate([probe[settled == 0], others[done == 0]])  # the few far ones
+        if which is None:  # every vertex: a probe first tells whether they lie close enough together
+            probe = targets[::_IMAGE_PROBE_STEP]
+            settled = _scan_disc(head, after, rows, cols, n_c, *disc, probe, out)
+            close = settled.mean() >= _IMAGE_MIN_SETTLED
+            rest, todo = probe[settled == 0], targets[np.arange(targets.size) % _IMAGE_PROBE_STEP != 0]
+        else:  # some vertices' rows (repair's few): the image, whatever their spread
+            close, rest, todo = True, targets[:0], targets
+        if close:
+            done = _scan_disc(head, after, rows, cols, n_c, *disc, todo, out)
+            rest = np.concatenate([rest, todo[done == 0]])  # the few far ones
             if rest.size > _RINGS_MAX_VERTICES:  # many (specks of noise): buckets skip the empty cells
                 _buckets_for(v, k).fill(rest, out)
-            else:
+            elif rest.size:
                 _scan_rings(head, after, rows, cols, n_c, max(n_r, n_c), rest, out)
             return out if which is None else out[targets]
     _buckets_for(v, k).fill(targets, out)

@@ -121,7 +121,10 @@ def repair_roadmap(
         group = _positions(names, comp[idx])  # each vertex's union-find element (its label's place)
         region_rc = v_arr[idx]
         nb = _region_neighbours(region_rc, idx, region_of, neighbours, rank)
-        near, far = _bridge_candidates(region_rc, nb, group)
+        near, far, d2, in_order = _bridge_candidates(region_rc, nb, group)
+        if not in_order:
+            order = np.argsort(d2, kind="stable")
+            near, far = near[order], far[order]
         if tables is None or tables[0].size == 0:  # the summed-area table: once, when it pays
             tables = segment_tables(occupied, near.size)
         merged = _kruskal_bridges(occupied, tables, region_rc, near, far, group, parent, size)
@@ -279,7 +282,8 @@ def _bridge_candidates(rc, nb, group):  # type: ignore[no-untyped-def]
     """The candidate straight bridges of one region: each vertex (cells ``rc`` (N, 2)) to each of its
     nearest others ``nb`` (N, k) (positions) in another component (``group`` (N,): a union-find element
     per component), each pair once (where it first appears, vertex by vertex), shortest first (ties in
-    that order). Returns (near, far) int64 positions."""
+    that order). Returns (near, far) int64 positions, their squared lengths, and whether they are in that
+    order (else the caller sorts them, stably, by squared length)."""
     n, k = nb.shape
     near = np.empty(n * k, dtype=np.int64)
     far = np.empty(n * k, dtype=np.int64)
@@ -303,20 +307,20 @@ def _bridge_candidates(rc, nb, group):  # type: ignore[no-untyped-def]
             near[m], far[m], d2[m] = p, q, dr * dr + dc * dc
             longest = max(longest, d2[m])
             m += 1
-    # Stable order by squared length (the same order as by length): counting sort over a small range.
-    if longest <= 4 * m + 1024:
-        start = np.zeros(longest + 2, dtype=np.int64)
-        for t in range(m):
-            start[d2[t] + 1] += 1
-        for v in range(longest + 1):
-            start[v + 1] += start[v]
-        order = np.empty(m, dtype=np.int64)
-        for t in range(m):
-            order[start[d2[t]]] = t
-            start[d2[t]] += 1
-    else:
-        order = np.argsort(d2[:m], kind="mergesort")
-    return near[order], far[order]
+    # Stable order by squared length (the same order as by length): counting sort over a small range, else
+    # left to the caller (numpy's sort: a compiled sort costs seconds of compilation).
+    if longest > 4 * m + 1024:
+        return near[:m], far[:m], d2[:m], False
+    start = np.zeros(longest + 2, dtype=np.int64)
+    for t in range(m):
+        start[d2[t] + 1] += 1
+    for v in range(longest + 1):
+        start[v + 1] += start[v]
+    order = np.empty(m, dtype=np.int64)
+    for t in range(m):
+        order[start[d2[t]]] = t
+        start[d2[t]] += 1
+    return near[order], far[order], d2[order], True
 
 
 @numba.njit(cache=True, nogil=True)

@@ -126,3 +126,20 @@ def test_cell_segments_are_segments_between_cell_centres():
     want = segments_collide(blocked, cells[a][:, ::-1], cells[b][:, ::-1])
     assert 0.2 < want.mean() < 0.95
     np.testing.assert_array_equal(collision.cell_segments_collide(blocked, cells, a, b), want)
+
+
+def test_the_short_segment_table_holds_the_walk_s_cells():
+    span = collision._SHORT_SPAN
+    start, rows, cols = collision._short_walk_table()
+    for dr in range(-span, span + 1):
+        for dc in range(-span, span + 1):
+            t = (dr + span) * (2 * span + 1) + dc + span
+            got = set(
+                zip(
+                    rows[start[t] : start[t + 1]].tolist(),
+                    cols[start[t] : start[t + 1]].tolist(),
+                    strict=True,
+                )
+            )
+            want = {tuple(c) for c in touched_cells(np.array([[0, 0]]), np.array([[dc, dr]]))[0].tolist()}
+            assert got == want == supercover((0, 0), (dc, dr)), (dr, dc)

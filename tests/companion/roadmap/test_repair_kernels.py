@@ -52,6 +52,7 @@ def _cases():
         yield f"random {fraction}", free, np.argwhere(free), 0.6, 6
     free = np.ones((40, 40), dtype=bool)
     yield "open, duplicate cells", free, rng.integers(0, 40, (300, 2)), 0.5, 1
+    yield "sparse, far apart", np.ones((400, 400), dtype=bool), rng.integers(0, 400, (120, 2)), 0.0, 1
 
 
 @pytest.mark.parametrize(
@@ -68,7 +69,13 @@ def test_straight_bridges_are_the_numpy_ones(name, free, cells, drop, k) -> None
     nb = nearest_others(rc, 8)
     want, want_parent = _reference_bridges(occupied, rc, nb, group, names.size)
     assert len(want) > 0, name
-    near, far = _bridge_candidates(rc, nb, group)
+    near, far, d2, in_order = _bridge_candidates(rc, nb, group)
+    assert in_order == (not name.startswith("sparse")), name  # counting-sorted unless lengths spread far
+    if not in_order:
+        order = np.argsort(d2, kind="stable")
+        near, far = near[order], far[order]
+    step = rc[near] - rc[far]
+    np.testing.assert_array_equal(np.diff((step * step).sum(axis=1)) >= 0, True, err_msg=name)
     pair_keys = np.minimum(near, far) * len(rc) + np.maximum(near, far)
     assert unique_sorted(pair_keys).size == pair_keys.size, f"{name}: a candidate twice"
     for with_table in (False, True):
