@@ -36,6 +36,9 @@ _IMAGE_MAX_CELLS_PER_VERTEX = 1024
 # few that remain then scan on until settled.
 _IMAGE_MIN_SETTLED = 15 / 16
 _IMAGE_PROBE_STEP = 16
+# The rows of some vertices only use the index image when its box has at most this many cells a row (on
+# a large map a few rows cost less in buckets than an image of the whole box).
+_IMAGE_CELLS_PER_ROW = 256
 # The vertices the disc leaves scan square rings of cells outward when there are at most this many, else
 # they search buckets (a far vertex's rings visit thousands of empty cells).
 _RINGS_MAX_VERTICES = 256
@@ -119,7 +122,10 @@ def nearest_others(vertices_rc: np.ndarray, k: int, which: np.ndarray | None = N
         return np.zeros((targets.size, k), dtype=np.int64)
     rows, cols, _, _, n_r, n_c = _relative_cells(v)
     out = np.empty((n, k), dtype=np.int64)
-    if n_r * n_c <= _IMAGE_MAX_CELLS_PER_VERTEX * n:
+    image = n_r * n_c <= _IMAGE_MAX_CELLS_PER_VERTEX * n
+    if which is not None:  # some vertices' rows (repair's few): an image of the box where they pay for it
+        image = image and n_r * n_c <= _IMAGE_CELLS_PER_ROW * targets.size
+    if image:
         head, after = _index_image(rows, cols, n_r, n_c)
         disc = _disc_offsets(_IMAGE_MAX_RING)
         if which is None:  # every vertex: a probe first tells whether they lie close enough together
@@ -127,7 +133,7 @@ def nearest_others(vertices_rc: np.ndarray, k: int, which: np.ndarray | None = N
             settled = _scan_disc(head, after, rows, cols, n_c, *disc, probe, out)
             close = settled.mean() >= _IMAGE_MIN_SETTLED
             rest, todo = probe[settled == 0], targets[np.arange(targets.size) % _IMAGE_PROBE_STEP != 0]
-        else:  # some vertices' rows (repair's few): the image, whatever their spread
+        else:  # whatever their spread: the rings and buckets below take the far ones
             close, rest, todo = True, targets[:0], targets
         if close:
             done = _scan_disc(head, after, rows, cols, n_c, *disc, todo, out)

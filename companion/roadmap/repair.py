@@ -95,7 +95,9 @@ def repair_roadmap(
         boxes = region_boxes(labels, n_regions)
     vertex_label = comp.astype(np.int64)  # each vertex's component label (a grid-bridge vertex: its link's)
     new_edges: list[np.ndarray] = []  # straight bridges and grid-bridge steps (vertex id pairs)
-    vertex_at = np.full(free.shape, -1, dtype=np.int64)  # vertex id of each cell, -1 for none
+    # The vertex id of each cell, -1 for none (int32 unless the map has 2**31 cells: ids stay below the
+    # count of free cells; a 9-million-cell map's int64 table took 50 ms to fill).
+    vertex_at = np.full(free.shape, -1, dtype=np.int32 if free.size < 2**31 else np.int64)
     vertex_at[v_arr[:, 0], v_arr[:, 1]] = np.arange(len(v_arr))
     added: list[np.ndarray] = []  # grid-bridge cells that became vertices, in id order
     n_vertices = len(v_arr)
