@@ -32,10 +32,12 @@ BUCKET_CELLS = 16
 # the image has at most this many cells a vertex), else it searches buckets.
 _IMAGE_MAX_RING = 9
 _IMAGE_MAX_CELLS_PER_VERTEX = 1024
-# The image is used when the rings settle at least this share of every _IMAGE_PROBE_STEP-th vertex; the
-# few that remain then scan on until settled.
+# The image is used when the disc settles at least this share of a probe of the vertices, every
+# _IMAGE_PROBE_STEP-th, or fewer: about _IMAGE_PROBE_MAX (a failed probe's scans are wasted); the few that
+# remain then scan on until settled.
 _IMAGE_MIN_SETTLED = 15 / 16
 _IMAGE_PROBE_STEP = 16
+_IMAGE_PROBE_MAX = 2048
 # The rows of some vertices only use the index image when its box has at most this many cells a row (on
 # a large map a few rows cost less in buckets than an image of the whole box).
 _IMAGE_CELLS_PER_ROW = 256
@@ -129,10 +131,11 @@ def nearest_others(vertices_rc: np.ndarray, k: int, which: np.ndarray | None = N
         head, after = _index_image(rows, cols, n_r, n_c)
         disc = _disc_offsets(_IMAGE_MAX_RING)
         if which is None:  # every vertex: a probe first tells whether they lie close enough together
-            probe = targets[::_IMAGE_PROBE_STEP]
+            step = max(_IMAGE_PROBE_STEP, n // _IMAGE_PROBE_MAX)
+            probe = targets[::step]
             settled = _scan_disc(head, after, rows, cols, n_c, *disc, probe, out)
             close = settled.mean() >= _IMAGE_MIN_SETTLED
-            rest, todo = probe[settled == 0], targets[np.arange(targets.size) % _IMAGE_PROBE_STEP != 0]
+            rest, todo = probe[settled == 0], targets[np.arange(targets.size) % step != 0]
         else:  # whatever their spread: the rings and buckets below take the far ones
             close, rest, todo = True, targets[:0], targets
         if close:
