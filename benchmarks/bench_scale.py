@@ -18,7 +18,8 @@ Prints Markdown tables of medians with ratios to peers measured in the same run:
 * grid A* (``grid_astar``) against pyastar2d (C++) and the pure-Python A* this project used before, on
   dungeons of 64², 256² and 1024².
 
-    python benchmarks/bench_scale.py [--quick] [--repeats N] [--threads N] [--only build|join|astar] [--out F]
+    python benchmarks/bench_scale.py [--quick] [--repeats N] [--threads N] [--only build|join|astar] [--large]
+        [--out F]
 
 ``--threads`` sets onnxruntime's intra-op threads for the SkelUnet network and OpenCV's threads (labelling,
 distance transforms); scikit-image and the rest of the builds run on one thread either way.
@@ -275,6 +276,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--threads", type=int, default=1, help="onnxruntime's and OpenCV's threads (default 1; the rest: one)"
     )
+    ap.add_argument(
+        "--large",
+        action="store_true",
+        help="also a 3000² stand-in at 0.05 m (a 150 m building; ~1 min a repeat), clean and with scan noise",
+    )
     ap.add_argument("--out", type=Path)
     args = ap.parse_args(argv)
     if args.threads < 1:
@@ -298,6 +304,10 @@ def main(argv: list[str] | None = None) -> int:
             grids["open 768² (discs)"] = open_discs(768, args.seed)
         # The network's own regime (paper-scale rooms, no region falls back to Zhang-Suen).
         grids["tiled 16×16 dungeons 1024²"] = tiled_dungeons(16, args.seed)
+        if args.large:
+            large = nav2_stand_in((3000, 3000), 0.05, args.seed + 5)
+            grids["large 3000² at 0.05 m"] = large
+            grids["large, scan noise"] = with_scan_noise(large, 0.005, args.seed + 6)
         builds = {}
         for name, g in grids.items():
             print(f"build {name} {g.shape}", file=sys.stderr, flush=True)
