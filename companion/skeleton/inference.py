@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from companion.errors import InputError, ModelError
-from companion.maps.regions import free_regions, region_boxes
+from companion.maps.regions import region_boxes
 from companion.skeleton.arch import FoldUnetArch, get_arch
 from companion.skeleton.features import CELLS_PER_METRE, model_input
 
@@ -159,33 +159,25 @@ class OnnxSkelUnet:
         return plane * np.float32(CELLS_PER_METRE)  # cells / 8 in the plane: exact in float32
 
     def probability_of_input(
-        self,
-        planes: np.ndarray,
-        shape: tuple[int, int],
-        within: np.ndarray | None = None,
-        pieces: tuple[np.ndarray, int] | None = None,
+        self, planes: np.ndarray, shape: tuple[int, int], pieces: tuple[np.ndarray, int] | None = None
     ) -> np.ndarray:
         """Probabilities float32 (H, W) from :meth:`input_planes` of a map (H, W) = ``shape``.
 
-        ``within`` bool (H, W): only those cells' probabilities are wanted, every other cell gets 0. The
-        graph then runs on windows of the planes, each holding some of them and the architecture's
-        receptive radius around them (aligned to its strides), which gives them the whole map's values
-        bit for bit (tested): one window around each of up to ``_MAX_WINDOWS`` pieces of ``within`` where
-        that is fewer cells than one window around all, and none where ``within`` is empty. ``pieces``
-        instead of ``within``: those pieces already labelled 1..count (int (H, W), count), the cells
-        wanted being the labelled ones."""
-        if pieces is not None:
-            within = pieces[0] > 0
-        if within is None:
+        ``pieces``: only the cells labelled 1..count in ``pieces`` = (int (H, W), count) are wanted (e.g.
+        the free regions in the network's range, renumbered), every other cell gets 0. The graph then runs
+        on windows of the planes, each holding some of them and the architecture's receptive radius
+        around them (aligned to its strides), which gives them the whole map's values bit for bit
+        (tested): one window around each of up to ``_MAX_WINDOWS`` pieces where that is fewer cells than
+        one window around all, and none where no cell is labelled."""
+        if pieces is None:
             return self._run_input(planes, shape)[0]
+        within = pieces[0] > 0
         out = np.zeros(shape, dtype=np.float32)
-        if not within.any():
+        if pieces[1] == 0 or not within.any():
             return out
         if not isinstance(self.arch, FoldUnetArch):  # the paper's valid convolutions: the whole map
             np.copyto(out, self._run_input(planes, shape)[0], where=within)
             return out
-        if pieces is None:
-            pieces = free_regions(within, connectivity=8)
         windows, labels = _windows(pieces, planes.shape[2:], self.arch)
         for k, (r0, r1, c0, c1) in enumerate(windows.tolist()):
             h, w = min(r1, shape[0]) - r0, min(c1, shape[1]) - c0

@@ -61,8 +61,9 @@ def join_fragments(
     the whole region, only where the earlier passes leave it in pieces. A free region without any
     skeleton cell gets its most probable cell (Zhang-Suen never deletes a region entirely). Maps whose
     regions each hold one piece (nearly all) cost a labelling pass and the skeleton's cells.
-    ``regions``: the free regions' 8-connected labels int32 (H, W) and count, where the caller has them
-    (``companion.maps.regions.free_regions``), else labelled here.
+    ``regions``: the free regions' 8-connected labels int32 (H, W) (any numbering, 0 = not free) and
+    their count, where the caller has them (the SkelUnet skeletonizer's validity check labels them with
+    OpenCV), else labelled here.
     """
     import cv2
 

@@ -8,6 +8,7 @@ import pytest
 from companion.cli import main
 from companion.errors import InputError
 from companion.maps.dungeon import generate_dungeons
+from companion.maps.regions import free_regions
 from companion.roadmap.planners import PlannerOptions, make_planner
 from companion.skeleton.inference import (
     CPU_PROVIDER,
@@ -256,10 +257,11 @@ def test_a_window_gives_the_whole_maps_probabilities_bit_for_bit():
         for _ in range(1 + k % 4):  # one to four pieces: a window each, or one around them all
             r, c = rng.integers(0, free.shape[0]), rng.integers(0, free.shape[1])
             within[r : r + rng.integers(1, 40), c : c + rng.integers(1, 40)] = True
-        part = runner.probability_of_input(planes, free.shape, within=within)
+        part = runner.probability_of_input(planes, free.shape, pieces=free_regions(within, connectivity=8))
         assert np.array_equal(part[within], whole[within])
         assert not part[~within].any()
-    assert not runner.probability_of_input(planes, free.shape, within=np.zeros_like(free)).any()
+    none = free_regions(np.zeros_like(free), connectivity=8)
+    assert not runner.probability_of_input(planes, free.shape, pieces=none).any()
     close = planes[:, :, 96:160, 96:160]  # 24 cells around the 16² block at 120..136
     near = runner.session.run(None, {"map": np.ascontiguousarray(close)})[0][0, 0, 24:40, 24:40]
     assert not np.array_equal(near, whole[120:136, 120:136])
