@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from timing import emit  # benchmarks/timing.py, beside this script
 
 ROOT = Path(__file__).resolve().parents[1]
 MAP = ROOT / "companion" / "data" / "default_map.png"
@@ -67,10 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     for name, ts in times.items():
         med = float(np.median(ts))
         lines.append(f"| {name} | {med:.3f} | {med / peer:.2f}× |")
-    text = "\n".join(lines)
-    print(text)
-    if args.out is not None:
-        args.out.write_text(text + "\n")
+    emit("\n".join(lines), args.out)
     return 0
 
 

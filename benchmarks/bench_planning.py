@@ -16,7 +16,7 @@ from types import SimpleNamespace
 import numpy as np
 from peers import pyastar2d_path  # benchmarks/peers.py, beside this script
 from skimage.morphology import skeletonize
-from timing import median_ms  # benchmarks/timing.py, beside this script
+from timing import emit, median_ms  # benchmarks/timing.py, beside this script
 
 from companion.maps.dungeon import DungeonParams, generate_dungeons
 from companion.maps.grid import OccupancyGrid
@@ -124,9 +124,7 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(f"| {k} | " + " | ".join(cells) + " |")
     table = "\n".join(lines)
     print("Ratios in parentheses: to skimage's Zhang-Suen (build stages) or pyastar2d (queries), same run.")
-    print(table)
-    if args.out:
-        args.out.write_text(table + "\n")
+    emit(table, args.out)
     return 0
 
 

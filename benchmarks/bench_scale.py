@@ -39,7 +39,7 @@ import cv2
 import numpy as np
 from peers import pyastar2d_path  # benchmarks/peers.py, beside this script
 from skimage.morphology import skeletonize
-from timing import median_ms  # benchmarks/timing.py, beside this script
+from timing import emit, median_ms  # benchmarks/timing.py, beside this script
 
 from companion.maps.dungeon import DungeonParams, generate_dungeons
 from companion.maps.grid import OccupancyGrid
@@ -331,10 +331,7 @@ def main(argv: list[str] | None = None) -> int:
         out.append(table("grid A* query (median ms)", res, "pyastar2d (peer)"))
     head = f"Ratios in parentheses: to the peer row, measured in the same run; {args.threads} thread(s) for "
     head += "onnxruntime and OpenCV.\n\n"
-    text = head + "\n\n".join(out)
-    print(text)
-    if args.out:
-        args.out.write_text(text + "\n")
+    emit(head + "\n\n".join(out), args.out)
     return 0
 
 

@@ -30,6 +30,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from timing import emit  # benchmarks/timing.py, beside this script
 
 SIZES = (64, 256, 512, 1024, 2048)
 
@@ -160,10 +161,7 @@ def main(argv: list[str] | None = None) -> int:
         lines.append("|" + "---|" * 6)
         for size, threads, name, ms, ratio, f1 in cand_rows:
             lines.append(f"| {size}² | {threads} | {name} | {ms:.3f} | {ratio:.3f} | {f1:.4f} |")
-    text = "\n".join(lines)
-    print(text)
-    if args.out is not None:
-        args.out.write_text(text + "\n")
+    emit("\n".join(lines), args.out)
     return 0
 
 

@@ -1,13 +1,14 @@
-"""The one timing helper the benchmark scripts share."""
+"""What the benchmark scripts share: one timer and one way to hand out their tables."""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
-__all__ = ["median_ms"]
+__all__ = ["emit", "median_ms"]
 
 
 def median_ms(fn: Callable[[], object], repeats: int, warmup: int = 0) -> float:
@@ -20,3 +21,10 @@ def median_ms(fn: Callable[[], object], repeats: int, warmup: int = 0) -> float:
         fn()
         times.append((time.perf_counter() - t) * 1e3)
     return float(np.median(times))
+
+
+def emit(text: str, out: Path | None) -> None:
+    """Print a benchmark's tables and, with ``--out``, write them to that file too."""
+    print(text)
+    if out is not None:
+        out.write_text(text + "\n")
