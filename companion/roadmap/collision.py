@@ -237,7 +237,9 @@ def cell_segments_collide(
     blocked: np.ndarray, cells_rc: np.ndarray, a: np.ndarray, b: np.ndarray
 ) -> np.ndarray:
     """:func:`segments_collide` of the segments between the centres of cells ``cells_rc`` int (V, 2) (row,
-    col) ``a[i]`` and ``b[i]`` (int indices (N,)), without the endpoint arrays: bool (N,)."""
+    col) ``a[i]`` and ``b[i]`` (int indices (N,)): bool (N,). The doubled endpoints come from one compiled
+    pass instead of numpy's gathers of (x, y) rows and :func:`_endpoints`' checks (a 1024² skeleton's
+    92,435 k-NN edges: 1.4 against 10.2 ms; 184,137 on the warehouse stand-in: 2.9 against 8.1)."""
     blocked = np.ascontiguousarray(blocked, dtype=bool)
     cells = np.ascontiguousarray(cells_rc, dtype=np.int64).reshape(-1, 2)
     p0, p1 = _doubled_cell_ends(cells, np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64))
