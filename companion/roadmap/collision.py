@@ -94,7 +94,7 @@ def _walk(x0, y0, x1, y1, rows, cols):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True, nogil=True)
-def room_for(longest):  # type: ignore[no-untyped-def]
+def _room_for(longest):  # type: ignore[no-untyped-def]
     """Cells one walk can write at most for segments whose longer side spans at most ``longest`` in
     doubled coordinates: 3 per column or row."""
     return 3 * (longest // 2 + 3)
@@ -102,11 +102,11 @@ def room_for(longest):  # type: ignore[no-untyped-def]
 
 @numba.njit(cache=True, nogil=True)
 def _room(a, b):  # type: ignore[no-untyped-def]
-    """:func:`room_for` the longest of the segments (doubled a, b (N, 2))."""
+    """:func:`_room_for` the longest of the segments (doubled a, b (N, 2))."""
     longest = 0
     for i in range(a.shape[0]):
         longest = max(longest, abs(b[i, 0] - a[i, 0]), abs(b[i, 1] - a[i, 1]))
-    return room_for(longest)
+    return _room_for(longest)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -317,7 +317,7 @@ def _first_free(blocked, x, y, ends):  # type: ignore[no-untyped-def]
     longest = 0
     for i in range(ends.shape[0]):
         longest = max(longest, abs(ends[i, 0] - x), abs(ends[i, 1] - y))
-    room = room_for(2 * longest)  # doubled coordinates
+    room = _room_for(2 * longest)  # doubled coordinates
     rows = np.empty(room, dtype=np.int64)
     cols = np.empty(room, dtype=np.int64)
     for i in range(ends.shape[0]):
